@@ -1,0 +1,62 @@
+cmake_minimum_required(VERSION 3.20)
+project(hopper LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(HOPPER_SANITIZE "Build with a sanitizer: address, undefined, thread or empty" "")
+option(HOPPER_NATIVE "Tune for this machine's CPU (-march=native)" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS CXX)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings as errors on the project's own code only.
+set(HOPPER_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror)
+set(HOPPER_OPT)
+if(CMAKE_BUILD_TYPE STREQUAL "Release" AND HOPPER_NATIVE)
+  list(APPEND HOPPER_OPT -march=native)
+endif()
+if(HOPPER_SANITIZE)
+  add_compile_options(-fsanitize=${HOPPER_SANITIZE} -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${HOPPER_SANITIZE})
+endif()
+
+function(hopper_target t)
+  target_compile_options(${t} PRIVATE ${HOPPER_WARNINGS} ${HOPPER_OPT})
+  target_include_directories(${t} PUBLIC ${CMAKE_SOURCE_DIR})
+endfunction()
+
+# sim/: the DEM engine. Standard library, Eigen and OpenMP only.
+file(GLOB_RECURSE SIM_SOURCES CONFIGURE_DEPENDS sim/*.cpp)
+add_library(hopper_sim STATIC ${SIM_SOURCES})
+hopper_target(hopper_sim)
+target_link_libraries(hopper_sim PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX Threads::Threads)
+
+# io/: scene JSON, run directory files, HDF5. The only place JSON and HDF5 appear.
+file(GLOB_RECURSE IO_SOURCES CONFIGURE_DEPENDS io/*.cpp)
+add_library(hopper_io STATIC ${IO_SOURCES})
+hopper_target(hopper_io)
+target_include_directories(hopper_io SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
+target_link_libraries(hopper_io PUBLIC hopper_sim nlohmann_json::nlohmann_json ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+
+# app/: the command line (run, validate, bench).
+file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)
+list(FILTER APP_LIB_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+add_library(hopper_app STATIC ${APP_LIB_SOURCES})
+hopper_target(hopper_app)
+target_link_libraries(hopper_app PUBLIC hopper_io)
+
+add_executable(hopper app/main.cpp)
+hopper_target(hopper)
+target_link_libraries(hopper PRIVATE hopper_app)
+target_compile_definitions(hopper PRIVATE HOPPER_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,143 @@
+#include "app/bench.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include "app/run_job.hpp"
+#include "io/snapshot_h5.hpp"
+#include "sim/simulation.hpp"
+#include "sim/stage_runner.hpp"
+
+namespace hopper {
+
+namespace {
+
+// A scene that starts from `state` exactly (velocities, spins and overlaps kept).
+Scene scene_from_state(const Scene& base, const std::vector<ParticleInit>& state) {
+  Scene s = base;
+  s.particles.kind = SourceKind::List;
+  s.particles.list = state;
+  s.particles.physical_state = true;
+  return s;
+}
+
+std::vector<ParticleInit> state_of(const Simulation& sim) {
+  const Particles& p = sim.particles();
+  std::vector<ParticleInit> out(p.size());
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    out[k].position = {p.x[k].x(), p.x[k].y(), p.x[k].z()};
+    out[k].velocity = {p.v[k].x(), p.v[k].y(), p.v[k].z()};
+    out[k].angular_velocity = {p.w[k].x(), p.w[k].y(), p.w[k].z()};
+    out[k].diameter = 2.0 * p.radius[k];
+  }
+  return out;
+}
+
+struct Timing {
+  double median_s = 0;
+  std::vector<double> runs;
+  std::size_t particles = 0;
+  double rebuilds_per_step = 0;
+  double contacts_per_particle = 0;
+};
+
+Timing time_variant(const Scene& scene, int threads, long long steps, int repeat) {
+  Timing t;
+  for (int r = 0; r < repeat; ++r) {
+    Simulation sim(scene, threads);
+    sim.open_orifice();
+    sim.run_steps(50);  // warm the caches and the list
+    const auto builds0 = sim.neighbor_list().builds;
+    const auto t0 = std::chrono::steady_clock::now();
+    sim.run_steps(steps);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    t.runs.push_back(s);
+    t.particles = sim.particles().size();
+    t.rebuilds_per_step = static_cast<double>(sim.neighbor_list().builds - builds0) /
+                          static_cast<double>(steps);
+    t.contacts_per_particle = static_cast<double>(sim.contact_count()) /
+                              static_cast<double>(std::max<std::size_t>(1, t.particles));
+  }
+  std::vector<double> sorted = t.runs;
+  std::sort(sorted.begin(), sorted.end());
+  t.median_s = sorted[sorted.size() / 2];
+  return t;
+}
+
+}  // namespace
+
+nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
+  const int threads = opt.threads > 0 ? opt.threads : default_threads();
+  std::vector<ParticleInit> state;
+  double settle_s = 0;
+  double settled_time = 0;
+  if (!opt.settled.empty()) {
+    state = read_particles_from_snapshot(opt.settled, "last");
+  } else {
+    Simulation sim(loaded.scene, threads);
+    std::vector<StageDef> before;
+    for (const StageDef& s : loaded.scene.stages) {
+      if (s.open_orifice) break;
+      before.push_back(s);
+    }
+    StageRunner runner(sim, before);
+    const auto t0 = std::chrono::steady_clock::now();
+    int last = -1;
+    while (!runner.done()) {
+      runner.step();
+      const int pct = static_cast<int>(runner.progress() * 100);
+      if (!opt.quiet && pct / 10 != last / 10) {
+        std::fprintf(stderr, "settling %d%% (t=%.2f, KE/particle %.3g)\n", pct, sim.time(),
+                     sim.kinetic_energy_per_particle());
+        last = pct;
+      }
+    }
+    settle_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    settled_time = sim.time();
+    state = state_of(sim);
+    if (!opt.save_settled.empty()) {
+      SnapshotWriter w(opt.save_settled);
+      w.append(sim.snapshot(false));
+    }
+  }
+  const Scene base = scene_from_state(loaded.scene, state);
+  const Timing full = time_variant(base, threads, opt.steps, opt.repeat);
+  auto rate = [&](const Timing& t) {
+    return static_cast<double>(opt.steps) * static_cast<double>(t.particles) / t.median_s;
+  };
+  nlohmann::json out = {
+      {"scene", loaded.scene.name},
+      {"particles", full.particles},
+      {"steps", opt.steps},
+      {"threads", threads},
+      {"wall_s", full.median_s},
+      {"wall_s_runs", full.runs},
+      {"particle_steps_per_s", rate(full)},
+      {"rebuilds_per_step", full.rebuilds_per_step},
+      {"contacts_per_particle", full.contacts_per_particle},
+      {"settle_wall_s", settle_s},
+      {"settled_time", settled_time},
+  };
+  if (opt.effects_table) {
+    nlohmann::json table = nlohmann::json::array();
+    table.push_back({{"model", "full"}, {"particle_steps_per_s", rate(full)}});
+    for (const char* name :
+         {"rolling_friction", "tangential_damping", "normal_damping", "friction"}) {
+      Scene s = base;
+      const std::string n = name;
+      if (n == "rolling_friction") s.effects.rolling_friction = false;
+      if (n == "tangential_damping") s.effects.tangential_damping = false;
+      if (n == "normal_damping") s.effects.normal_damping = false;
+      if (n == "friction") s.effects.friction = false;
+      const Timing t = time_variant(s, threads, opt.steps, opt.repeat);
+      table.push_back({{"model", "without " + n},
+                       {"particle_steps_per_s", rate(t)},
+                       {"cost_of_effect", 1.0 - rate(full) / rate(t)}});
+    }
+    out["effects"] = table;
+  }
+  return out;
+}
+
+}  // namespace hopper

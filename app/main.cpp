@@ -1,0 +1,142 @@
+// hopper: the command line (SPEC.md "Command line").
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "app/bench.hpp"
+#include "app/cli.hpp"
+#include "app/progress.hpp"
+#include "app/run_job.hpp"
+#include "io/scene_json.hpp"
+#include "sim/simulation.hpp"
+#include "sim/sources.hpp"
+
+#ifndef HOPPER_SCENES_DIR
+#define HOPPER_SCENES_DIR "scenes"
+#endif
+
+namespace {
+
+const char* kUsage =
+    "usage:\n"
+    "  hopper run SCENE.json [--out DIR] [--set KEY.PATH=VALUE]... [--threads K]\n"
+    "  hopper validate SCENE.json [--set KEY.PATH=VALUE]...\n"
+    "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects]\n"
+    "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
+    "exit codes: 0 done, 2 invalid scene or usage, 3 numerical failure\n";
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+
+int cmd_validate(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("validate takes one SCENE.json");
+  const hopper::LoadedScene s = hopper::load_scene_file(a.positional[0], a.sets);
+  // Build the particles too: a fill that cannot be placed is a scene error.
+  nlohmann::json out = s.resolved;
+  hopper::Simulation sim(s.scene, 1);
+  nlohmann::json chosen = nlohmann::json::object();
+  const hopper::Effects& fx = sim.pair_effects();
+  chosen["pairs"] = {{"hertz_normal", true}, {"normal_damping", fx.normal_damping},
+                     {"mindlin_tangential", fx.friction},
+                     {"tangential_damping", fx.tangential_damping},
+                     {"rolling_friction", fx.rolling}};
+  nlohmann::json walls = nlohmann::json::array();
+  for (std::size_t w = 0; w < sim.walls().size(); ++w) {
+    const hopper::Effects& e = sim.wall_effects(w);
+    walls.push_back({{"hertz_normal", true}, {"normal_damping", e.normal_damping},
+                     {"mindlin_tangential", e.friction},
+                     {"tangential_damping", e.tangential_damping},
+                     {"rolling_friction", e.rolling}});
+  }
+  chosen["walls"] = walls;
+  chosen["gravity"] = s.scene.effects.gravity;
+  out["contact_loops"] = chosen;
+  out["particle_count"] = sim.particles().size();
+  out["safe_time_step"] = sim.safe_time_step();
+  if (s.scene.time_step > sim.safe_time_step()) {
+    out["warnings"] = {"time_step " + std::to_string(s.scene.time_step) +
+                       " is above the safe time step " + std::to_string(sim.safe_time_step())};
+  }
+  std::cout << out.dump(2) << "\n";
+  return 0;
+}
+
+int cmd_run(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("run takes one SCENE.json");
+  const hopper::LoadedScene s = hopper::load_scene_file(a.positional[0], a.sets);
+  hopper::RunOptions opt;
+  opt.out_dir = a.get("out", (std::filesystem::path("runs") / s.scene.name).string());
+  opt.threads = static_cast<int>(a.get_int("threads", 0));
+  opt.stop = &g_stop;
+  hopper::ProgressReporter progress;
+  opt.on_status = [&](const hopper::RunStatus& st) {
+    progress.update(st.progress, st.stage, st.time, st.particles, st.discharged,
+                    st.particle_steps_per_s);
+  };
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  const hopper::RunStatus st = hopper::run_scene(s, opt);
+  progress.finish();
+  if (st.state == "failed") {
+    std::cerr << "hopper run: " << st.error << "\n";
+    return hopper::kRunNumericalFailure;
+  }
+  std::cerr << "hopper run: " << st.state << " at t=" << st.time << ", " << st.particles
+            << " particles, " << st.discharged << " discharged; output in " << opt.out_dir
+            << "\n";
+  return st.state == "finished" ? 0 : 1;
+}
+
+int cmd_bench(const hopper::Args& a) {
+  const std::string path = a.positional.empty()
+                               ? std::string(HOPPER_SCENES_DIR) + "/hopper-paper.json"
+                               : a.positional[0];
+  const hopper::LoadedScene s = hopper::load_scene_file(path, a.sets);
+  hopper::BenchOptions opt;
+  opt.steps = a.get_int("steps", 2000);
+  opt.threads = static_cast<int>(a.get_int("threads", 0));
+  opt.repeat = static_cast<int>(a.get_int("repeat", 3));
+  opt.effects_table = a.has("effects");
+  opt.settled = a.get("settled", "");
+  opt.save_settled = a.get("save-settled", "");
+  if (opt.steps < 1 || opt.repeat < 1) throw hopper::UsageError("--steps and --repeat must be >= 1");
+  std::cout << hopper::run_bench(s, opt).dump() << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const hopper::Args a = hopper::parse_args(
+        argc, argv, {"out", "threads", "steps", "repeat", "settled", "save-settled"},
+        {"effects", "help"});
+    if (a.command == "run") return cmd_run(a);
+    if (a.command == "validate") return cmd_validate(a);
+    if (a.command == "bench") return cmd_bench(a);
+    if (a.command == "help" || a.command == "--help" || a.command == "-h" || a.has("help")) {
+      std::cout << kUsage;
+      return 0;
+    }
+    std::cerr << (a.command.empty() ? std::string("hopper: no command\n")
+                                    : "hopper: unknown command '" + a.command + "'\n")
+              << kUsage;
+    return 2;
+  } catch (const hopper::UsageError& e) {
+    std::cerr << "hopper: " << e.what() << "\n" << kUsage;
+    return 2;
+  } catch (const hopper::SceneError& e) {
+    std::cerr << "hopper: invalid scene: " << e.what() << "\n";
+    return 2;
+  } catch (const hopper::SourceError& e) {
+    std::cerr << "hopper: invalid scene: " << e.what() << "\n";
+    return 2;
+  } catch (const hopper::NumericalFailure& e) {
+    std::cerr << "hopper: " << e.what() << "\n";
+    return 3;
+  } catch (const std::exception& e) {
+    std::cerr << "hopper: " << e.what() << "\n";
+    return 1;
+  }
+}

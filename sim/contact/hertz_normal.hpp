@@ -1,0 +1,26 @@
+// Hertz normal elastic force, paper eq. 3:
+//   f_ne = (4/3) E* sqrt(R*) delta_n^(3/2) n_ij
+// E* = E / (2 (1 - nu^2)) the reduced modulus, R* the reduced radius, delta_n the overlap.
+// Its tangent stiffness k_n = d|f_ne|/d delta = 2 E* sqrt(R* delta_n) enters the dashpot (eq. 4)
+// and its potential (8/15) E* sqrt(R*) delta^(5/2) the energy budget.
+#pragma once
+
+#include <cmath>
+
+#include "sim/contact/contact_params.hpp"
+
+namespace hopper::hertz {
+
+// a = sqrt(R* delta), the contact radius; computed once per contact and shared.
+inline double contact_radius(double r_star, double delta) { return std::sqrt(r_star * delta); }
+
+// |f_ne| for overlap delta with contact radius a [m g].
+inline double force(const ContactParams& p, double a, double delta) { return p.hertz * a * delta; }
+
+// Elastic energy stored at overlap delta [m g d].
+inline double energy(const ContactParams& p, double r_star, double delta) {
+  if (delta <= 0) return 0;
+  return 0.4 * p.hertz * std::sqrt(r_star * delta) * delta * delta;
+}
+
+}  // namespace hopper::hertz

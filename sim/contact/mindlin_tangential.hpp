@@ -1,0 +1,83 @@
+// Tangential force, Mindlin-Deresiewicz before sliding and Coulomb after: paper eq. 5-6.
+//
+//   f_te = -mu |f_ne| (1 - (1 - min(|xi|, delta_max) / delta_max)^(3/2)) xi/|xi|       (5)
+//   f_td = 2 c_t (1.5 mu m* |f_ne| sqrt(1 - |xi|/delta_max) / delta_max)^(1/2) (v x n) x n (6)
+//   delta_max = mu delta_n (2 - nu) / (2 (1 - nu))
+//
+// The paper writes v_ij^t in eq. 5 but defines it as the relative tangential displacement: xi
+// is a per-contact spring that grows by v_t dt, is kept in the tangent plane as the contact
+// turns, and is capped at delta_max when the contact slides (PHYSICS.md). (v x n) x n = -v_t, so
+// the damping opposes the tangential velocity; 1.5 mu |f_ne| sqrt(1 - u) / delta_max is the
+// tangent stiffness of eq. 5, so eq. 6 is 2 c_t sqrt(m* k_t): a damping ratio again. It vanishes
+// at sliding, where the force is Coulomb's mu |f_ne|.
+//
+// For small xi, eq. 5 is k_t xi with k_t = 4 E* a (1 - nu) / (2 - nu) = 8 G* a: Mindlin's
+// initial tangential stiffness.
+#pragma once
+
+#include <cmath>
+
+#include "sim/contact/contact_params.hpp"
+#include "sim/vec.hpp"
+
+namespace hopper::mindlin {
+
+// Turns the spring into the current tangent plane, keeping its length (the contact may have
+// rotated since the last step).
+inline void rotate_into_plane(Vec3& xi, const Vec3& n) {
+  const double len2 = xi.squaredNorm();
+  if (len2 == 0.0) return;
+  xi -= xi.dot(n) * n;
+  const double proj2 = xi.squaredNorm();
+  if (proj2 > 0.0) xi *= std::sqrt(len2 / proj2);
+}
+
+// Advances the spring by v_t dt and returns the tangential force on i (eq. 5, plus eq. 6 when
+// Damping). f_ne is |f_ne|; delta the overlap used for delta_max; v_t the tangential relative
+// velocity at the contact.
+template <bool Damping>
+inline Vec3 force(const ContactParams& p, double m_star, double f_ne, double delta,
+                  const Vec3& v_t, double dt, Vec3& xi) {
+  xi += v_t * dt;
+  const double d_max = p.mu * p.slip_ratio * delta;
+  const double s2 = xi.squaredNorm();
+  // delta -> 0 takes delta_max and |f_ne| to 0 together: no force, and nothing to remember.
+  if (!(d_max > 0.0) || f_ne <= 0.0) {
+    xi.setZero();
+    return Vec3::Zero();
+  }
+  if (s2 == 0.0) {
+    // No displacement has no direction: only the damping of a stuck contact acts.
+    if constexpr (Damping) {
+      const double k_t = 1.5 * p.mu * f_ne / d_max;
+      return -2.0 * p.c_t * std::sqrt(m_star * k_t) * v_t;
+    }
+    return Vec3::Zero();
+  }
+  const double s = std::sqrt(s2);
+  if (s >= d_max) {
+    // Gross sliding: Coulomb, the spring held at delta_max, no damping (eq. 6 vanishes).
+    xi *= d_max / s;
+    return (-p.mu * f_ne / d_max) * xi;
+  }
+  const double rest = 1.0 - s / d_max;  // in (0, 1]
+  const double root = std::sqrt(rest);
+  Vec3 f = (-p.mu * f_ne * (1.0 - rest * root) / s) * xi;
+  if constexpr (Damping) {
+    const double k_t = 1.5 * p.mu * f_ne * root / d_max;
+    f -= 2.0 * p.c_t * std::sqrt(m_star * k_t) * v_t;
+  }
+  return f;
+}
+
+// Energy held by the spring: the integral of eq. 5 from 0 to |xi| at the current |f_ne|:
+//   mu |f_ne| delta_max (u - (2/5) (1 - (1 - u)^(5/2))),  u = min(|xi| / delta_max, 1).
+inline double energy(const ContactParams& p, double f_ne, double delta, const Vec3& xi) {
+  const double d_max = p.mu * p.slip_ratio * delta;
+  if (!(d_max > 0.0) || f_ne <= 0.0) return 0.0;
+  const double u = std::min(xi.norm() / d_max, 1.0);
+  const double rest = 1.0 - u;
+  return p.mu * f_ne * d_max * (u - 0.4 * (1.0 - rest * rest * std::sqrt(rest)));
+}
+
+}  // namespace hopper::mindlin

@@ -1,0 +1,21 @@
+// Normal viscous damping, paper eq. 4:
+//   f_nd = -c_n (8 m* E* sqrt(R* delta_n))^(1/2) (v_ij . n_ij) n_ij
+// which is -2 c_n sqrt(m* k_n) v_n with k_n the Hertz tangent stiffness: a damping ratio
+// against the local critical damping, so the restitution coefficient does not depend on the
+// impact speed (c_n = 0.3 gives e = 0.3352, PHYSICS.md). Not clamped: like the paper and
+// LIGGGHTS, the total normal force may briefly pull at the end of a damped contact.
+#pragma once
+
+#include <cmath>
+
+#include "sim/contact/contact_params.hpp"
+
+namespace hopper::normal_dashpot {
+
+// Signed normal damping force along n (positive pushes i away from j) for normal relative
+// velocity v_n = v_ij . n, contact radius a = sqrt(R* delta) [m g].
+inline double force(const ContactParams& p, double m_star, double a, double v_n) {
+  return -p.c_n * std::sqrt(8.0 * m_star * p.e_star * a) * v_n;
+}
+
+}  // namespace hopper::normal_dashpot

@@ -1,0 +1,129 @@
+// The scene: a plain value that fully describes one run (SPEC.md, "Scene (JSON)").
+//
+// Units are the paper's dimensionless ones: length in d (the largest particle diameter), time in
+// sqrt(d/g), mass in rho_p*pi*d^3/6 (a diameter-1 sphere of density 6/pi has mass 1), stress in
+// pi*rho_p*d*g/6. Every field below states its unit in those terms.
+//
+// sim/ only reads this struct. Reading it from JSON, checking ranges and filling defaults lives
+// in io/scene_json.* so that sim/ needs nothing but the standard library and Eigen.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace hopper {
+
+using Vec3Array = std::array<double, 3>;
+
+struct MaterialDef {
+  double density = 6.0 / 3.14159265358979323846;  // rho_p [mass / d^3]
+  double youngs_modulus = 50000.0;                // E [stress]
+  double poisson_ratio = 0.3;                     // nu [-], in (-1, 0.5)
+  double friction = 0.6;                          // mu, particle-particle [-]
+  double rolling_friction = 0.001;                // mu_r of eq. 8, a length [d]
+  // mu_r' of eq. 8: the viscous branch of the rolling torque, torque per relative angular
+  // velocity [m d^2 / sqrt(d/g)]. The paper gives no value. 1.0 makes the torque viscous only
+  // below |omega| = mu_r |f_n| / mu_r' (about 1e-3 rad per time unit under unit load), which
+  // stops the sign chatter of a pure Coulomb torque at rest, and relaxes the spin of the
+  // smallest sphere (I = 0.033) in 0.033 time units: stable for any dt below 0.06.
+  double rolling_stiffness = 1.0;
+  double normal_damping = 0.3;      // c_n of eq. 4 [-]
+  double tangential_damping = 0.3;  // c_t of eq. 6 [-]
+};
+
+enum class WallType { Plane, Cylinder, Bottom };
+
+struct WallDef {
+  WallType type = WallType::Plane;
+  double friction = 0.5;               // mu against particles [-]
+  Vec3Array point{0, 0, 0};            // plane: a point on it [d]
+  Vec3Array normal{0, 0, 1};           // plane: unit normal towards the particles [-]
+  double radius = 0;                   // cylinder: radius [d] (particles inside)
+  double z_min = 0, z_max = 0;         // cylinder: axial extent [d]
+  double z = 0;                        // bottom: height of the plate [d]
+  double orifice_radius = 0;           // bottom: radius of the central hole [d]; 0 = none
+};
+
+struct HopperDef {
+  double diameter = 0;          // D [d]
+  double orifice_diameter = 0;  // D0 [d]
+  double height = 0;            // of the cylinder wall above the bottom [d]
+  double wall_friction = 0.5;   // mu_w [-]
+};
+
+struct ParticleInit {
+  Vec3Array position{0, 0, 0};          // [d]
+  double diameter = 1;                  // [d]
+  Vec3Array velocity{0, 0, 0};          // [sqrt(g d)]
+  Vec3Array angular_velocity{0, 0, 0};  // [1 / sqrt(d/g)]
+};
+
+enum class SourceKind { Fill, List, File };
+
+struct FillDef {
+  std::int64_t count = 0;
+  double diameter_min = 0.8;  // [d]
+  double diameter_max = 1.0;  // [d]
+  double initial_speed = 0;   // largest initial speed [sqrt(g d)]
+  // Volume fraction of the loose random packing the fill inserts into (the region's height
+  // follows from it); random sequential insertion jams near 0.38.
+  double volume_fraction = 0.3;
+};
+
+struct ParticleSource {
+  SourceKind kind = SourceKind::Fill;
+  FillDef fill;
+  std::vector<ParticleInit> list;  // kind == List; also holds what a File source read
+  std::string file;                // kind == File: path as given
+  std::string snapshot;            // kind == File and an .h5 file: which snapshot ("" = last)
+  // The list is a physical state (read from a snapshot): continued exactly as it is, overlaps
+  // included. Otherwise the overlaps of a list or file are released gradually.
+  bool physical_state = false;
+};
+
+struct StageDef {
+  std::string name;
+  bool open_orifice = false;
+  std::optional<double> duration;              // [sqrt(d/g)]
+  std::optional<double> kinetic_energy_below;  // per particle [m g d]
+  std::optional<double> max_duration;          // [sqrt(d/g)]
+};
+
+struct OutputDef {
+  double snapshot_interval = 1.0;  // [sqrt(d/g)]; 0 = no snapshots
+  bool contacts = false;           // store contact lists with snapshots
+  double series_interval = 0.1;    // rows of series.csv [sqrt(d/g)]
+};
+
+// Which terms of the model are simulated. Resolved once from the scene (an effect that the
+// parameters make vanish is off) and then from the `effects` overrides; the contact loops are
+// instantiated for exactly this set.
+struct EffectsDef {
+  bool friction = true;            // tangential force and its history (eq. 5)
+  bool normal_damping = true;      // eq. 4
+  bool tangential_damping = true;  // eq. 6
+  bool rolling_friction = true;    // eq. 8
+  bool gravity = true;
+  bool walls = true;
+};
+
+struct Scene {
+  std::string name = "scene";
+  std::uint64_t seed = 1;
+  double time_step = 0.001;  // [sqrt(d/g)]
+  Vec3Array gravity{0, 0, -1};  // [g]
+  MaterialDef material;
+  std::optional<HopperDef> hopper;
+  std::vector<WallDef> walls;  // the resolved list: the hopper shorthand expands into it
+  ParticleSource particles;
+  double removal_z = -5;  // [d]
+  std::vector<StageDef> stages;
+  OutputDef output;
+  EffectsDef effects;
+  std::string preset;  // name of the bundled scene it came from, if any
+};
+
+}  // namespace hopper

@@ -1,0 +1,558 @@
+#include "sim/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <utility>
+
+#include "sim/contact/contact_law.hpp"
+#include "sim/sources.hpp"
+
+namespace hopper {
+
+namespace {
+
+// A particle faster than this has been shot out by a contact integrated with too large a step
+// (free fall from 5000 d would be needed) [sqrt(g d)].
+constexpr double kSpeedLimit = 100.0;
+// Overlaps beyond this fraction of the smaller radius are outside what Hertz contact means.
+constexpr double kOverlapLimit = 0.5;
+
+template <bool F, bool ND, bool TD, bool R>
+struct Fx {
+  static constexpr bool friction = F, normal_damping = ND, tangential_damping = TD, rolling = R;
+};
+template <int I>
+using FxOf = Fx<(I & 1) != 0, (I & 2) != 0, (I & 4) != 0, (I & 8) != 0>;
+
+Vec3 to_vec(const Vec3Array& a) { return Vec3(a[0], a[1], a[2]); }
+
+bool is_physical_state(const Scene& s) {
+  const std::string& f = s.particles.file;
+  return s.particles.physical_state ||
+         (s.particles.kind == SourceKind::File && f.size() > 3 && f.substr(f.size() - 3) == ".h5");
+}
+
+Effects effects_for(const EffectsDef& on, const MaterialDef& m, double friction) {
+  Effects e;
+  e.friction = on.friction && friction > 0;
+  e.normal_damping = on.normal_damping && m.normal_damping > 0;
+  e.tangential_damping = on.tangential_damping && m.tangential_damping > 0 && e.friction;
+  e.rolling = on.rolling_friction && m.rolling_friction > 0;
+  return e;
+}
+
+}  // namespace
+
+Simulation::Simulation(const Scene& scene, int threads)
+    : material_(scene.material),
+      pair_params_(make_contact_params(scene.material, scene.material.friction)),
+      pair_fx_(effects_for(scene.effects, scene.material, scene.material.friction)),
+      g_(to_vec(scene.gravity)),
+      dt_(scene.time_step),
+      removal_z_(scene.removal_z),
+      threads_(std::max(1, threads)) {
+  gravity_on_ = scene.effects.gravity && g_.squaredNorm() > 0;
+  if (scene.effects.walls) {
+    for (const WallDef& def : scene.walls) {
+      walls_.push_back(make_wall(def));
+      wall_params_.push_back(make_contact_params(scene.material, def.friction));
+      wall_fx_.push_back(effects_for(scene.effects, scene.material, def.friction));
+    }
+  }
+  const std::vector<ParticleInit> init = initial_particles(scene);
+  for (std::size_t k = 0; k < init.size(); ++k) {
+    const ParticleInit& q = init[k];
+    p_.add(static_cast<std::int64_t>(k), to_vec(q.position), to_vec(q.velocity),
+           to_vec(q.angular_velocity), q.diameter / 2.0, scene.material.density);
+  }
+  r_min_ = std::numeric_limits<double>::infinity();
+  for (double r : p_.radius) {
+    r_min_ = std::min(r_min_, r);
+    r_max_ = std::max(r_max_, r);
+  }
+  // The skin trades list length against rebuild frequency; a tenth of the largest diameter
+  // is LIGGGHTS's and LAMMPS's usual choice for granular flow.
+  list_.skin = 0.2 * r_max_;
+  const std::size_t nw = walls_.size();
+  wall_hist_.assign(p_.size() * nw, ContactHistory{});
+  wall_force_.assign(p_.size() * nw, ContactForce{});
+  wall_touch_.assign(p_.size() * nw, 0);
+  rebuild();
+  // A snapshot is a physical state and is continued as it is; a list or text file gives only
+  // geometry, and the overlaps it holds are released gradually (sim/contact/contact_law.hpp).
+  if (scene.particles.kind != SourceKind::Fill && !is_physical_state(scene)) mark_initial_overlaps();
+  compute_forces();
+}
+
+void Simulation::open_orifice() {
+  if (orifice_open_) return;
+  orifice_open_ = true;
+  opened_at_ = time_;
+}
+
+double Simulation::safe_time_step() const {
+  const double r = std::isfinite(r_min_) ? r_min_ : 0.5;
+  return 0.1 * rayleigh_time(material_, r);
+}
+
+void Simulation::rebuild() {
+  const std::size_t nw = walls_.size();
+  RebuildResult r = rebuild_neighbor_list(p_, list_, removal_z_, threads_);
+  discharged_ += r.removed;
+  if (nw > 0) {
+    std::vector<ContactHistory> h(r.order.size() * nw);
+    std::vector<ContactForce> f(r.order.size() * nw);
+    std::vector<std::uint8_t> t(r.order.size() * nw);
+    for (std::size_t k = 0; k < r.order.size(); ++k)
+      for (std::size_t w = 0; w < nw; ++w) {
+        h[k * nw + w] = wall_hist_[r.order[k] * nw + w];
+        f[k * nw + w] = wall_force_[r.order[k] * nw + w];
+        t[k * nw + w] = wall_touch_[r.order[k] * nw + w];
+      }
+    wall_hist_.swap(h);
+    wall_force_.swap(f);
+    wall_touch_.swap(t);
+  }
+  // Entries whose history was carried over were touching at the last evaluation.
+  for (std::size_t k = 0; k < list_.entries(); ++k) {
+    const ContactHistory& h = list_.history[k];
+    if (h.xi.squaredNorm() > 0 || h.delta_ref > 0) list_.touching[k] = 1;
+  }
+  need_rebuild_ = false;
+}
+
+void Simulation::mark_initial_overlaps() {
+  const std::size_t n = p_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::uint32_t k = list_.start[i]; k < list_.start[i + 1]; ++k) {
+      const std::uint32_t j = list_.j[k];
+      const double sum = p_.radius[i] + p_.radius[j];
+      const double delta = sum - (p_.x[i] - p_.x[j]).norm();
+      const double r_star = p_.radius[i] * p_.radius[j] / sum;
+      const double excess = delta - kInitialOverlapKept * r_star;
+      if (delta > 0 && excess > 0) {
+        list_.history[k].delta_ref = excess;
+        list_.touching[k] = 1;
+      }
+    }
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      Vec3 nrm;
+      double delta = 0;
+      if (!walls_[w].touch(p_.x[i], p_.radius[i], orifice_open_, nrm, delta)) continue;
+      const double excess = delta - kInitialOverlapKept * p_.radius[i];
+      if (excess > 0) {
+        wall_hist_[i * walls_.size() + w].delta_ref = excess;
+        wall_touch_[i * walls_.size() + w] = 1;
+      }
+    }
+  }
+}
+
+ContactGeometry Simulation::pair_geometry(std::size_t i, std::size_t j, const Vec3& n,
+                                          double dist) const {
+  ContactGeometry g;
+  const double ri = p_.radius[i], rj = p_.radius[j];
+  g.n = n;
+  g.delta = ri + rj - dist;
+  g.r_star = ri * rj / (ri + rj);
+  g.m_star = p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]);
+  // The contact point is the middle of the overlap.
+  g.arm_i = ri - 0.5 * g.delta;
+  g.arm_j = rj - 0.5 * g.delta;
+  // v_ij = v_i - v_j + w_i x C_ij - w_j x C_ji with C_ij = -arm_i n, C_ji = +arm_j n (eq. 4).
+  g.v_rel = p_.v[i] - p_.v[j] - (g.arm_i * p_.w[i] + g.arm_j * p_.w[j]).cross(n);
+  g.w_rel = p_.w[i] - p_.w[j];
+  return g;
+}
+
+template <class F>
+void Simulation::pair_kernel() {
+  const std::size_t n = p_.size();
+  const double dt = dt_;
+  NeighborList& L = list_;
+  double worst = 0;
+  std::int64_t wi = -1, wj = -1;
+#pragma omp parallel num_threads(threads_)
+  {
+    double t_worst = 0;
+    std::int64_t t_i = -1, t_j = -1;
+#pragma omp for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 xi = p_.x[i];
+      const double ri = p_.radius[i];
+      for (std::uint32_t k = L.start[i]; k < L.start[i + 1]; ++k) {
+        const std::uint32_t j = L.j[k];
+        const Vec3 d = xi - p_.x[j];
+        const double sum = ri + p_.radius[j];
+        const double d2 = d.squaredNorm();
+        if (d2 >= sum * sum) {
+          if (L.touching[k]) {
+            L.touching[k] = 0;
+            L.history[k] = ContactHistory{};
+            L.force[k] = ContactForce{};
+          }
+          continue;
+        }
+        const double dist = std::sqrt(d2);
+        const double ratio = dist > 1e-9 * sum ? (sum - dist) / std::min(ri, p_.radius[j])
+                                               : std::numeric_limits<double>::infinity();
+        if (!(ratio <= t_worst)) {
+          t_worst = ratio;
+          t_i = static_cast<std::int64_t>(i);
+          t_j = j;
+        }
+        if (!(ratio <= kOverlapLimit)) continue;  // reported after the loop
+        const ContactGeometry g = pair_geometry(i, j, d / dist, dist);
+        L.force[k] = contact_force<F::friction, F::normal_damping, F::tangential_damping,
+                                   F::rolling>(pair_params_, g, L.history[k], dt);
+        L.touching[k] = 1;
+      }
+    }
+#pragma omp critical
+    {
+      if (t_worst > worst || (t_worst == worst && t_i >= 0 && (wi < 0 || t_i < wi))) {
+        worst = t_worst;
+        wi = t_i;
+        wj = t_j;
+      }
+    }
+  }
+  if (worst > worst_overlap_) {
+    worst_overlap_ = worst;
+    worst_i_ = wi;
+    worst_j_ = wj;
+  }
+}
+
+template <class F>
+void Simulation::wall_kernel(std::size_t w) {
+  const std::size_t n = p_.size(), nw = walls_.size();
+  const double dt = dt_;
+  const Wall& wall = walls_[w];
+  const ContactParams& params = wall_params_[w];
+  const bool open = orifice_open_;
+  double worst = 0;
+  std::int64_t wi = -1;
+#pragma omp parallel num_threads(threads_)
+  {
+    double t_worst = 0;
+    std::int64_t t_i = -1;
+#pragma omp for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t s = i * nw + w;
+      Vec3 nrm;
+      double delta = 0;
+      const double ri = p_.radius[i];
+      if (!wall.touch(p_.x[i], ri, open, nrm, delta)) {
+        if (wall_touch_[s]) {
+          wall_touch_[s] = 0;
+          wall_hist_[s] = ContactHistory{};
+          wall_force_[s] = ContactForce{};
+        }
+        continue;
+      }
+      const double ratio = delta / ri;
+      if (!(ratio <= t_worst)) {
+        t_worst = ratio;
+        t_i = static_cast<std::int64_t>(i);
+      }
+      if (!(ratio <= kOverlapLimit)) continue;
+      // The wall as a body of infinite mass and radius at rest (PHYSICS.md): R* = R_i, m* = m_i.
+      ContactGeometry g;
+      g.n = nrm;
+      g.delta = delta;
+      g.r_star = ri;
+      g.m_star = p_.mass[i];
+      g.arm_i = ri - 0.5 * delta;
+      g.arm_j = 0;
+      g.v_rel = p_.v[i] - g.arm_i * p_.w[i].cross(nrm);
+      g.w_rel = p_.w[i];
+      const ContactForce c =
+          contact_force<F::friction, F::normal_damping, F::tangential_damping, F::rolling>(
+              params, g, wall_hist_[s], dt);
+      wall_force_[s] = c;
+      wall_touch_[s] = 1;
+      p_.f[i] += c.force;
+      p_.t[i] += c.torque_i;
+    }
+#pragma omp critical
+    {
+      if (t_worst > worst || (t_worst == worst && t_i >= 0 && (wi < 0 || t_i < wi))) {
+        worst = t_worst;
+        wi = t_i;
+      }
+    }
+  }
+  if (worst > worst_overlap_) {
+    worst_overlap_ = worst;
+    worst_i_ = wi;
+    worst_j_ = -1;
+  }
+}
+
+void Simulation::gather() {
+  const std::size_t n = p_.size();
+  const NeighborList& L = list_;
+#pragma omp parallel for num_threads(threads_) schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    Vec3 f = Vec3::Zero(), t = Vec3::Zero();
+    for (std::uint32_t k = L.start[i]; k < L.start[i + 1]; ++k) {
+      if (!L.touching[k]) continue;
+      f += L.force[k].force;
+      t += L.force[k].torque_i;
+    }
+    for (std::uint32_t q = L.in_start[i]; q < L.in_start[i + 1]; ++q) {
+      const std::uint32_t k = L.in_entry[q];
+      if (!L.touching[k]) continue;
+      f -= L.force[k].force;
+      t += L.force[k].torque_j;
+    }
+    p_.f[i] = f;
+    p_.t[i] = t;
+  }
+}
+
+void Simulation::compute_forces() {
+  worst_overlap_ = 0;
+  worst_i_ = worst_j_ = -1;
+  switch (pair_fx_.index()) {
+#define HOPPER_CASE(I) \
+  case I:              \
+    pair_kernel<FxOf<I>>(); \
+    break;
+    HOPPER_CASE(0) HOPPER_CASE(1) HOPPER_CASE(2) HOPPER_CASE(3) HOPPER_CASE(4) HOPPER_CASE(5)
+    HOPPER_CASE(6) HOPPER_CASE(7) HOPPER_CASE(8) HOPPER_CASE(9) HOPPER_CASE(10) HOPPER_CASE(11)
+    HOPPER_CASE(12) HOPPER_CASE(13) HOPPER_CASE(14) HOPPER_CASE(15)
+#undef HOPPER_CASE
+  }
+  gather();
+  for (std::size_t w = 0; w < walls_.size(); ++w) {
+    switch (wall_fx_[w].index()) {
+#define HOPPER_CASE(I) \
+  case I:              \
+    wall_kernel<FxOf<I>>(w); \
+    break;
+      HOPPER_CASE(0) HOPPER_CASE(1) HOPPER_CASE(2) HOPPER_CASE(3) HOPPER_CASE(4) HOPPER_CASE(5)
+      HOPPER_CASE(6) HOPPER_CASE(7) HOPPER_CASE(8) HOPPER_CASE(9) HOPPER_CASE(10) HOPPER_CASE(11)
+      HOPPER_CASE(12) HOPPER_CASE(13) HOPPER_CASE(14) HOPPER_CASE(15)
+#undef HOPPER_CASE
+    }
+  }
+}
+
+void Simulation::refresh() {
+  rebuild();
+  compute_forces();
+}
+
+void Simulation::step() {
+  const std::size_t n = p_.size();
+  const double h = 0.5 * dt_;
+  const Vec3 g = gravity_on_ ? g_ : Vec3::Zero();
+  double max_disp2 = 0;
+  int below = 0;
+#pragma omp parallel for num_threads(threads_) schedule(static) reduction(max : max_disp2) reduction(| : below)
+  for (std::size_t i = 0; i < n; ++i) {
+    p_.v[i] += h * (p_.inv_mass[i] * p_.f[i] + g);
+    p_.w[i] += (h * p_.inv_inertia[i]) * p_.t[i];
+    p_.x[i] += dt_ * p_.v[i];
+    max_disp2 = std::max(max_disp2, (p_.x[i] - list_.x_ref[i]).squaredNorm());
+    below |= p_.x[i].z() < removal_z_ ? 1 : 0;
+  }
+  const double half_skin = 0.5 * list_.skin;
+  // NaN displacements fail the comparison and force a rebuild, which reports them.
+  if (need_rebuild_ || below || !(max_disp2 <= half_skin * half_skin)) rebuild();
+  compute_forces();
+  const std::size_t m = p_.size();
+  double max_v2 = 0;
+  int bad = 0;
+#pragma omp parallel for num_threads(threads_) schedule(static) reduction(max : max_v2) reduction(| : bad)
+  for (std::size_t i = 0; i < m; ++i) {
+    p_.v[i] += h * (p_.inv_mass[i] * p_.f[i] + g);
+    p_.w[i] += (h * p_.inv_inertia[i]) * p_.t[i];
+    const double v2 = p_.v[i].squaredNorm() + p_.w[i].squaredNorm() * p_.radius[i] * p_.radius[i];
+    bad |= (v2 <= kSpeedLimit * kSpeedLimit) ? 0 : 1;
+    max_v2 = std::max(max_v2, v2);
+  }
+  time_ += dt_;
+  ++steps_;
+  if (bad || !(worst_overlap_ <= kOverlapLimit)) check_health();
+}
+
+void Simulation::check_health() {
+  std::ostringstream msg;
+  msg.precision(6);
+  msg << "numerical failure at time " << time_ << " (step " << steps_ << "): ";
+  if (!(worst_overlap_ <= kOverlapLimit) && worst_i_ >= 0) {
+    const auto i = static_cast<std::size_t>(worst_i_);
+    msg << "particle " << p_.id[i];
+    if (worst_j_ >= 0) {
+      msg << " overlaps particle " << p_.id[static_cast<std::size_t>(worst_j_)];
+    } else {
+      msg << " overlaps a wall";
+    }
+    if (std::isinf(worst_overlap_)) {
+      msg << " with coincident centres";
+    } else {
+      msg << " by " << worst_overlap_ << " of its radius";
+    }
+  } else {
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+      const double v2 = p_.v[i].squaredNorm() + p_.w[i].squaredNorm() * p_.radius[i] * p_.radius[i];
+      if (!(v2 <= kSpeedLimit * kSpeedLimit)) {
+        msg << "particle " << p_.id[i] << " at (" << p_.x[i].x() << ", " << p_.x[i].y() << ", "
+            << p_.x[i].z() << ") moves at speed " << std::sqrt(v2);
+        break;
+      }
+    }
+  }
+  msg << ". The time step " << dt_ << " is too large for this material: use time_step <= "
+      << safe_time_step() << " (0.1 x the Rayleigh time of the smallest particle, diameter "
+      << 2.0 * r_min_ << ")";
+  throw NumericalFailure(msg.str());
+}
+
+Vec3 Simulation::wall_force() const {
+  Vec3 total = Vec3::Zero();
+  for (const Vec3& f : wall_forces()) total += f;
+  return total;
+}
+
+std::vector<Vec3> Simulation::wall_forces() const {
+  const std::size_t nw = walls_.size();
+  std::vector<Vec3> out(nw, Vec3::Zero());
+  for (std::size_t s = 0; s < wall_force_.size(); ++s) {
+    if (wall_touch_[s]) out[s % nw] -= wall_force_[s].force;  // the reaction on the wall
+  }
+  return out;
+}
+
+double Simulation::kinetic_energy_per_particle() const {
+  if (p_.size() == 0) return 0;
+  const Energies e = energies();
+  return e.kinetic() / static_cast<double>(p_.size());
+}
+
+Energies Simulation::energies() const {
+  Energies e;
+  const Vec3 g = gravity_on_ ? g_ : Vec3::Zero();
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    e.translational += 0.5 * p_.mass[i] * p_.v[i].squaredNorm();
+    e.rotational += 0.5 / p_.inv_inertia[i] * p_.w[i].squaredNorm();
+    e.potential -= p_.mass[i] * g.dot(p_.x[i]);
+  }
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    for (std::uint32_t k = list_.start[i]; k < list_.start[i + 1]; ++k) {
+      if (!list_.touching[k]) continue;
+      const std::uint32_t j = list_.j[k];
+      const Vec3 d = p_.x[i] - p_.x[j];
+      const double dist = d.norm();
+      if (dist >= p_.radius[i] + p_.radius[j] || dist == 0) continue;
+      const ContactGeometry g2 = pair_geometry(i, j, d / dist, dist);
+      e.elastic += contact_energy(pair_params_, g2, list_.history[k], pair_fx_.friction);
+    }
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      Vec3 nrm;
+      double delta = 0;
+      if (!walls_[w].touch(p_.x[i], p_.radius[i], orifice_open_, nrm, delta)) continue;
+      ContactGeometry g2{};
+      g2.n = nrm;
+      g2.delta = delta;
+      g2.r_star = p_.radius[i];
+      e.elastic += contact_energy(wall_params_[w], g2, wall_hist_[i * walls_.size() + w],
+                                  wall_fx_[w].friction);
+    }
+  }
+  return e;
+}
+
+std::int64_t Simulation::contact_count() const {
+  std::int64_t c = 0;
+  for (std::uint8_t t : list_.touching) c += t;
+  for (std::uint8_t t : wall_touch_) c += t;
+  return c;
+}
+
+std::vector<ContactRecord> Simulation::contacts() const {
+  std::vector<ContactRecord> out;
+  const std::size_t nw = walls_.size();
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    for (std::uint32_t k = list_.start[i]; k < list_.start[i + 1]; ++k) {
+      if (!list_.touching[k]) continue;
+      const std::uint32_t j = list_.j[k];
+      const Vec3 d = p_.x[i] - p_.x[j];
+      const double dist = d.norm();
+      if (dist == 0) continue;
+      const Vec3 n = d / dist;
+      const double delta = p_.radius[i] + p_.radius[j] - dist;
+      ContactRecord c;
+      c.i = p_.id[i];
+      c.j = p_.id[j];
+      c.force = list_.force[k].force;
+      c.normal_force = list_.force[k].normal * n;
+      c.torque_i = list_.force[k].torque_i;
+      c.torque_j = list_.force[k].torque_j;
+      c.point = p_.x[i] - (p_.radius[i] - 0.5 * delta) * n;
+      out.push_back(c);
+    }
+  }
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    for (std::size_t w = 0; w < nw; ++w) {
+      const std::size_t s = i * nw + w;
+      if (!wall_touch_[s]) continue;
+      Vec3 n;
+      double delta = 0;
+      if (!walls_[w].touch(p_.x[i], p_.radius[i], orifice_open_, n, delta)) continue;
+      ContactRecord c;
+      c.i = p_.id[i];
+      c.j = -1;
+      c.wall = static_cast<int>(w);
+      c.force = wall_force_[s].force;
+      c.normal_force = wall_force_[s].normal * n;
+      c.torque_i = wall_force_[s].torque_i;
+      c.point = p_.x[i] - (p_.radius[i] - 0.5 * delta) * n;
+      out.push_back(c);
+    }
+  }
+  return out;
+}
+
+Snapshot Simulation::snapshot(bool with_contacts) const {
+  Snapshot s;
+  s.time = time_;
+  s.discharge_time = discharge_time();
+  s.step = steps_;
+  s.id = p_.id;
+  s.radius = p_.radius;
+  s.position = p_.x;
+  s.velocity = p_.v;
+  s.angular_velocity = p_.w;
+  s.has_contacts = with_contacts;
+  if (with_contacts) s.contacts = contacts();
+  return s;
+}
+
+std::uint64_t Simulation::state_hash() const {
+  std::uint64_t h = 1469598103934665603ULL;
+  auto mix = [&](const void* data, std::size_t bytes) {
+    const auto* b = static_cast<const unsigned char*>(data);
+    for (std::size_t k = 0; k < bytes; ++k) {
+      h ^= b[k];
+      h *= 1099511628211ULL;
+    }
+  };
+  mix(p_.id.data(), p_.id.size() * sizeof(std::int64_t));
+  mix(p_.x.data(), p_.x.size() * sizeof(Vec3));
+  mix(p_.v.data(), p_.v.size() * sizeof(Vec3));
+  mix(p_.w.data(), p_.w.size() * sizeof(Vec3));
+  for (std::size_t k = 0; k < list_.entries(); ++k)
+    if (list_.touching[k]) mix(&list_.history[k], sizeof(ContactHistory));
+  for (std::size_t s = 0; s < wall_hist_.size(); ++s)
+    if (wall_touch_[s]) mix(&wall_hist_[s], sizeof(ContactHistory));
+  return h;
+}
+
+}  // namespace hopper

@@ -1,0 +1,23 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Fast unit tests (default label "unit") and long physics validations (label "physics") are
+# separate binaries so that `ctest -L unit` stays quick.
+file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
+file(GLOB PHYSICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/physics/*.cpp)
+
+add_executable(hopper_unit_tests ${UNIT_TESTS})
+hopper_target(hopper_unit_tests)
+target_link_libraries(hopper_unit_tests PRIVATE hopper_app GTest::gtest GTest::gtest_main)
+target_compile_definitions(hopper_unit_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  HOPPER_BINARY="$<TARGET_FILE:hopper>")
+add_dependencies(hopper_unit_tests hopper)
+gtest_discover_tests(hopper_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+add_executable(hopper_physics_tests ${PHYSICS_TESTS})
+hopper_target(hopper_physics_tests)
+target_link_libraries(hopper_physics_tests PRIVATE hopper_app GTest::gtest GTest::gtest_main)
+target_compile_definitions(hopper_physics_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  HOPPER_BINARY="$<TARGET_FILE:hopper>")
+add_dependencies(hopper_physics_tests hopper)
+gtest_discover_tests(hopper_physics_tests PROPERTIES LABELS physics DISCOVERY_TIMEOUT 60)
