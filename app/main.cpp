@@ -1,5 +1,6 @@
 // hopper: the command line (SPEC.md "Command line").
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -108,6 +109,11 @@ int cmd_bench(const hopper::Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // OpenMP threads that wait at a barrier spin for a while before sleeping. On a shared
+  // machine (another process on the other core) a long spin steals the core from the thread
+  // being waited for; a short spin keeps barriers cheap without that. Must be set before the
+  // OpenMP runtime starts; a user's own setting wins.
+  setenv("GOMP_SPINCOUNT", "20000", 0);
   try {
     const hopper::Args a = hopper::parse_args(
         argc, argv, {"out", "threads", "steps", "repeat", "settled", "save-settled"},

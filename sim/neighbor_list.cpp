@@ -24,25 +24,27 @@ struct Grid {
   }
 };
 
-Grid make_grid(const Particles& p, double cell) {
+Grid make_grid(const std::vector<Vec3>& x, const std::vector<std::uint32_t>& kept, double cell) {
   Grid g;
   g.cell = cell;
-  Vec3 lo = p.x[0], hi = p.x[0];
-  for (const Vec3& x : p.x) {
-    lo = lo.cwiseMin(x);
-    hi = hi.cwiseMax(x);
+  Vec3 lo = x[kept[0]], hi = x[kept[0]];
+  for (std::uint32_t k : kept) {
+    lo = lo.cwiseMin(x[k]);
+    hi = hi.cwiseMax(x[k]);
   }
   g.lo = lo;
   const Vec3 ext = hi - lo;
-  auto n_of = [&](double e) { return std::max<std::int64_t>(1, static_cast<std::int64_t>(e / cell) + 1); };
-  g.nx = n_of(ext.x());
-  g.ny = n_of(ext.y());
-  g.nz = n_of(ext.z());
-  if (!(ext.allFinite()) || g.nx * g.ny * g.nz > 200'000'000) {
+  auto n_of = [&](double e) {
+    return std::max<std::int64_t>(1, static_cast<std::int64_t>(e / cell) + 1);
+  };
+  if (!(ext.allFinite()) || n_of(ext.x()) * n_of(ext.y()) * n_of(ext.z()) > 200'000'000) {
     throw std::runtime_error("particles have spread over " + std::to_string(ext.x()) + " x " +
                              std::to_string(ext.y()) + " x " + std::to_string(ext.z()) +
                              " d: the simulation has blown up");
   }
+  g.nx = n_of(ext.x());
+  g.ny = n_of(ext.y());
+  g.nz = n_of(ext.z());
   return g;
 }
 
@@ -56,13 +58,14 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   // Old storage index of every id, to carry histories over by id pair.
   std::int64_t max_id = -1;
   for (std::int64_t id : p.id) max_id = std::max(max_id, id);
-  std::vector<std::int64_t> old_index(static_cast<std::size_t>(max_id + 1), -1);
+  std::vector<std::int64_t>& old_index = list.scratch.old_index;
+  old_index.assign(static_cast<std::size_t>(max_id + 1), -1);
   for (std::size_t k = 0; k < n_old; ++k) old_index[p.id[k]] = static_cast<std::int64_t>(k);
 
   // (1) keep the particles above removal_z, (2) in cell order (a stable counting sort, so the
   // order is a pure function of the state).
-  std::vector<std::uint32_t> kept;
-  kept.reserve(n_old);
+  std::vector<std::uint32_t>& kept = list.scratch.kept;
+  kept.clear();
   for (std::size_t k = 0; k < n_old; ++k) {
     if (p.x[k].z() >= removal_z) kept.push_back(static_cast<std::uint32_t>(k));
   }
@@ -73,31 +76,38 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   const double cutoff = 2.0 * r_max + list.skin;
 
   std::vector<std::uint32_t>& order = result.order;
-  std::vector<std::uint32_t> cell_start;
+  std::vector<std::uint32_t>& cell_start = list.scratch.cell_start;
   Grid grid;
   if (!kept.empty()) {
-    Particles probe;  // only positions matter for the grid extent
-    probe.x.reserve(kept.size());
-    for (std::uint32_t k : kept) probe.x.push_back(p.x[k]);
-    grid = make_grid(probe, cutoff);
+    grid = make_grid(p.x, kept, cutoff);
     const std::size_t n_cells = static_cast<std::size_t>(grid.nx * grid.ny * grid.nz);
-    std::vector<std::uint32_t> cell_of(kept.size());
+    std::vector<std::uint32_t>& cell_of = list.scratch.cell_of;
+    cell_of.resize(kept.size());
     cell_start.assign(n_cells + 1, 0);
     for (std::size_t a = 0; a < kept.size(); ++a) {
-      cell_of[a] = static_cast<std::uint32_t>(grid.index(probe.x[a]));
+      cell_of[a] = static_cast<std::uint32_t>(grid.index(p.x[kept[a]]));
       ++cell_start[cell_of[a] + 1];
     }
     for (std::size_t c = 0; c < n_cells; ++c) cell_start[c + 1] += cell_start[c];
-    std::vector<std::uint32_t> fill(cell_start.begin(), cell_start.end() - 1);
+    std::vector<std::uint32_t>& fill = list.scratch.fill;
+    fill.assign(cell_start.begin(), cell_start.end() - 1);
     order.assign(kept.size(), 0);
     for (std::size_t a = 0; a < kept.size(); ++a) order[fill[cell_of[a]]++] = kept[a];
   }
   p.permute(order);
   const std::size_t n = p.size();
 
+  // The current list becomes the previous one; the new one is built into the old buffers.
+  NeighborList::Previous& prev = list.prev;
+  prev.start.swap(list.start);
+  prev.j.swap(list.j);
+  prev.history.swap(list.history);
+  prev.touching.swap(list.touching);
+
   // (3) the pair search, two passes (count, then fill) so the list is built in parallel and
   // in a fixed order.
-  std::vector<std::uint32_t> new_start(n + 1, 0);
+  std::vector<std::uint32_t>& new_start = list.start;
+  new_start.assign(n + 1, 0);
   auto for_each_candidate = [&](std::size_t i, auto&& emit) {
     const Vec3& xi = p.x[i];
     const std::int64_t cx = grid.coord(xi.x(), grid.lo.x(), grid.nx);
@@ -123,8 +133,10 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
     new_start[i + 1] = count;
   }
   for (std::size_t i = 0; i < n; ++i) new_start[i + 1] += new_start[i];
-  std::vector<std::uint32_t> new_j(new_start[n]);
-  std::vector<ContactHistory> new_hist(new_start[n]);
+  std::vector<std::uint32_t>& new_j = list.j;
+  std::vector<ContactHistory>& new_hist = list.history;
+  new_j.resize(new_start[n]);
+  new_hist.assign(new_start[n], ContactHistory{});
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t k = new_start[i];
@@ -132,17 +144,17 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
     // Entries of one row are sorted by j so the list does not depend on cell visiting order.
     std::sort(new_j.begin() + new_start[i], new_j.begin() + new_start[i + 1]);
     // (4) carry histories over: look the pair up in the old row of its lower old index.
-    if (list.start.empty()) continue;
+    if (prev.start.empty()) continue;
     for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e) {
       std::int64_t a = old_index[p.id[i]], b = old_index[p.id[new_j[e]]];
       // The spring is the displacement of the first particle of the entry relative to the
       // second: when the sort swaps the two, it changes sign.
       const bool flipped = a > b;
       if (flipped) std::swap(a, b);
-      for (std::uint32_t o = list.start[a]; o < list.start[a + 1]; ++o) {
-        if (list.j[o] == b) {
-          if (list.touching[o]) {
-            new_hist[e] = list.history[o];
+      for (std::uint32_t o = prev.start[a]; o < prev.start[a + 1]; ++o) {
+        if (prev.j[o] == b) {
+          if (prev.touching[o]) {
+            new_hist[e] = prev.history[o];
             if (flipped) new_hist[e].xi = -new_hist[e].xi;
           }
           break;
@@ -150,9 +162,6 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
       }
     }
   }
-  list.start.swap(new_start);
-  list.j.swap(new_j);
-  list.history.swap(new_hist);
   list.force.assign(list.j.size(), ContactForce{});
   list.touching.assign(list.j.size(), 0);
 
@@ -161,7 +170,8 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   for (std::uint32_t jj : list.j) ++list.in_start[jj + 1];
   for (std::size_t q = 0; q < n; ++q) list.in_start[q + 1] += list.in_start[q];
   list.in_entry.resize(list.j.size());
-  std::vector<std::uint32_t> fill(list.in_start.begin(), list.in_start.end() - 1);
+  std::vector<std::uint32_t>& fill = list.scratch.fill;
+  fill.assign(list.in_start.begin(), list.in_start.end() - 1);
   for (std::uint32_t e = 0; e < list.j.size(); ++e) list.in_entry[fill[list.j[e]]++] = e;
 
   list.x_ref = p.x;

@@ -34,6 +34,18 @@ struct NeighborList {
   std::vector<Vec3> x_ref;  // positions at the last rebuild
   std::int64_t builds = 0;
 
+  // The previous build, kept for carrying histories over (double buffer: the next build swaps
+  // it back, so no rebuild allocates once sizes have settled), and scratch arrays.
+  struct Previous {
+    std::vector<std::uint32_t> start, j;
+    std::vector<ContactHistory> history;
+    std::vector<std::uint8_t> touching;
+  } prev;
+  struct Scratch {
+    std::vector<std::int64_t> old_index;
+    std::vector<std::uint32_t> kept, cell_of, cell_start, fill;
+  } scratch;
+
   std::size_t entries() const { return j.size(); }
 };
 

@@ -21,24 +21,25 @@ void Particles::add(std::int64_t pid, const Vec3& pos, const Vec3& vel, const Ve
 
 namespace {
 template <class T>
-void permute_one(std::vector<T>& a, const std::vector<std::uint32_t>& order) {
-  std::vector<T> out(order.size());
-  for (std::size_t k = 0; k < order.size(); ++k) out[k] = a[order[k]];
-  a.swap(out);
+void permute_one(std::vector<T>& a, std::vector<T>& scratch,
+                 const std::vector<std::uint32_t>& order) {
+  scratch.resize(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k) scratch[k] = a[order[k]];
+  a.swap(scratch);
 }
 }  // namespace
 
 void Particles::permute(const std::vector<std::uint32_t>& order) {
-  permute_one(id, order);
-  permute_one(x, order);
-  permute_one(v, order);
-  permute_one(w, order);
-  permute_one(f, order);
-  permute_one(t, order);
-  permute_one(radius, order);
-  permute_one(mass, order);
-  permute_one(inv_mass, order);
-  permute_one(inv_inertia, order);
+  permute_one(id, scratch_id_, order);
+  permute_one(x, scratch_vec_, order);
+  permute_one(v, scratch_vec_, order);
+  permute_one(w, scratch_vec_, order);
+  permute_one(f, scratch_vec_, order);
+  permute_one(t, scratch_vec_, order);
+  permute_one(radius, scratch_scalar_, order);
+  permute_one(mass, scratch_scalar_, order);
+  permute_one(inv_mass, scratch_scalar_, order);
+  permute_one(inv_inertia, scratch_scalar_, order);
 }
 
 }  // namespace hopper

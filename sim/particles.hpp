@@ -29,6 +29,12 @@ struct Particles {
   // Reorders every array: new[k] = old[order[k]]. `order` may be shorter than size() (the rest
   // is dropped).
   void permute(const std::vector<std::uint32_t>& order);
+
+ private:
+  // Reused by permute, so that sorting allocates nothing once sizes have settled.
+  std::vector<std::int64_t> scratch_id_;
+  std::vector<Vec3> scratch_vec_;
+  std::vector<double> scratch_scalar_;
 };
 
 }  // namespace hopper

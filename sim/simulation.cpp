@@ -173,16 +173,17 @@ void Simulation::pair_kernel() {
   const std::size_t n = p_.size();
   const double dt = dt_;
   NeighborList& L = list_;
-  double worst = 0;
   std::int64_t wi = -1, wj = -1;
 #pragma omp parallel num_threads(threads_)
   {
-    double t_worst = 0;
-    std::int64_t t_i = -1, t_j = -1;
+    std::int64_t t_wi = -1, t_wj = -1;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3 xi = p_.x[i];
       const double ri = p_.radius[i];
+      // The row's contributions to i are summed here (the row belongs to this iteration);
+      // j's side is gathered afterwards from the slots.
+      Vec3 f_i = Vec3::Zero(), t_i = Vec3::Zero();
       for (std::uint32_t k = L.start[i]; k < L.start[i + 1]; ++k) {
         const std::uint32_t j = L.j[k];
         const Vec3 d = xi - p_.x[j];
@@ -197,31 +198,40 @@ void Simulation::pair_kernel() {
           continue;
         }
         const double dist = std::sqrt(d2);
-        const double ratio = dist > 1e-9 * sum ? (sum - dist) / std::min(ri, p_.radius[j])
-                                               : std::numeric_limits<double>::infinity();
-        if (!(ratio <= t_worst)) {
-          t_worst = ratio;
-          t_i = static_cast<std::int64_t>(i);
-          t_j = j;
+        if (!(sum - dist <= kOverlapLimit * std::min(ri, p_.radius[j])) ||
+            !(dist > 1e-9 * sum)) [[unlikely]] {
+          if (t_wi < 0) {  // the first in this thread's rows; reported after the step
+            t_wi = static_cast<std::int64_t>(i);
+            t_wj = j;
+          }
+          continue;
         }
-        if (!(ratio <= kOverlapLimit)) continue;  // reported after the loop
         const ContactGeometry g = pair_geometry(i, j, d / dist, dist);
-        L.force[k] = contact_force<F::friction, F::normal_damping, F::tangential_damping,
-                                   F::rolling>(pair_params_, g, L.history[k], dt);
+        const ContactForce c = contact_force<F::friction, F::normal_damping,
+                                             F::tangential_damping, F::rolling>(
+            pair_params_, g, L.history[k], dt);
+        L.force[k] = c;
         L.touching[k] = 1;
+        f_i += c.force;
+        t_i += c.torque_i;
       }
+      p_.f[i] = f_i;
+      p_.t[i] = t_i;
     }
 #pragma omp critical
     {
-      if (t_worst > worst || (t_worst == worst && t_i >= 0 && (wi < 0 || t_i < wi))) {
-        worst = t_worst;
-        wi = t_i;
-        wj = t_j;
+      if (t_wi >= 0 && (wi < 0 || t_wi < wi)) {
+        wi = t_wi;
+        wj = t_wj;
       }
     }
   }
-  if (worst > worst_overlap_) {
-    worst_overlap_ = worst;
+  if (wi >= 0 && worst_i_ < 0) {
+    const auto a = static_cast<std::size_t>(wi), b = static_cast<std::size_t>(wj);
+    const double dist = (p_.x[a] - p_.x[b]).norm();
+    const double sum = p_.radius[a] + p_.radius[b];
+    worst_overlap_ = dist > 1e-9 * sum ? (sum - dist) / std::min(p_.radius[a], p_.radius[b])
+                                       : std::numeric_limits<double>::infinity();
     worst_i_ = wi;
     worst_j_ = wj;
   }
@@ -234,11 +244,9 @@ void Simulation::wall_kernel(std::size_t w) {
   const Wall& wall = walls_[w];
   const ContactParams& params = wall_params_[w];
   const bool open = orifice_open_;
-  double worst = 0;
   std::int64_t wi = -1;
 #pragma omp parallel num_threads(threads_)
   {
-    double t_worst = 0;
     std::int64_t t_i = -1;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
@@ -254,12 +262,10 @@ void Simulation::wall_kernel(std::size_t w) {
         }
         continue;
       }
-      const double ratio = delta / ri;
-      if (!(ratio <= t_worst)) {
-        t_worst = ratio;
-        t_i = static_cast<std::int64_t>(i);
+      if (!(delta <= kOverlapLimit * ri)) [[unlikely]] {
+        if (t_i < 0) t_i = static_cast<std::int64_t>(i);
+        continue;
       }
-      if (!(ratio <= kOverlapLimit)) continue;
       // The wall as a body of infinite mass and radius at rest (PHYSICS.md): R* = R_i, m* = m_i.
       ContactGeometry g;
       g.n = nrm;
@@ -280,14 +286,15 @@ void Simulation::wall_kernel(std::size_t w) {
     }
 #pragma omp critical
     {
-      if (t_worst > worst || (t_worst == worst && t_i >= 0 && (wi < 0 || t_i < wi))) {
-        worst = t_worst;
-        wi = t_i;
-      }
+      if (t_i >= 0 && (wi < 0 || t_i < wi)) wi = t_i;
     }
   }
-  if (worst > worst_overlap_) {
-    worst_overlap_ = worst;
+  if (wi >= 0 && worst_i_ < 0) {
+    const auto a = static_cast<std::size_t>(wi);
+    Vec3 nrm;
+    double delta = 0;
+    wall.touch(p_.x[a], p_.radius[a], open, nrm, delta);
+    worst_overlap_ = delta / p_.radius[a];
     worst_i_ = wi;
     worst_j_ = -1;
   }
@@ -298,12 +305,7 @@ void Simulation::gather() {
   const NeighborList& L = list_;
 #pragma omp parallel for num_threads(threads_) schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
-    Vec3 f = Vec3::Zero(), t = Vec3::Zero();
-    for (std::uint32_t k = L.start[i]; k < L.start[i + 1]; ++k) {
-      if (!L.touching[k]) continue;
-      f += L.force[k].force;
-      t += L.force[k].torque_i;
-    }
+    Vec3 f = p_.f[i], t = p_.t[i];  // i's own row, summed by the pair kernel
     for (std::uint32_t q = L.in_start[i]; q < L.in_start[i + 1]; ++q) {
       const std::uint32_t k = L.in_entry[q];
       if (!L.touching[k]) continue;
@@ -353,18 +355,18 @@ void Simulation::step() {
   const double h = 0.5 * dt_;
   const Vec3 g = gravity_on_ ? g_ : Vec3::Zero();
   double max_disp2 = 0;
-  int below = 0;
-#pragma omp parallel for num_threads(threads_) schedule(static) reduction(max : max_disp2) reduction(| : below)
+#pragma omp parallel for num_threads(threads_) schedule(static) reduction(max : max_disp2)
   for (std::size_t i = 0; i < n; ++i) {
     p_.v[i] += h * (p_.inv_mass[i] * p_.f[i] + g);
     p_.w[i] += (h * p_.inv_inertia[i]) * p_.t[i];
     p_.x[i] += dt_ * p_.v[i];
     max_disp2 = std::max(max_disp2, (p_.x[i] - list_.x_ref[i]).squaredNorm());
-    below |= p_.x[i].z() < removal_z_ ? 1 : 0;
   }
   const double half_skin = 0.5 * list_.skin;
-  // NaN displacements fail the comparison and force a rebuild, which reports them.
-  if (need_rebuild_ || below || !(max_disp2 <= half_skin * half_skin)) rebuild();
+  // Particles below removal_z leave at the next rebuild: they are falling fast, so that is a
+  // few steps later at most, and no rebuild is spent on them alone. NaN displacements fail the
+  // comparison and force a rebuild.
+  if (need_rebuild_ || !(max_disp2 <= half_skin * half_skin)) rebuild();
   compute_forces();
   const std::size_t m = p_.size();
   double max_v2 = 0;
@@ -379,14 +381,14 @@ void Simulation::step() {
   }
   time_ += dt_;
   ++steps_;
-  if (bad || !(worst_overlap_ <= kOverlapLimit)) check_health();
+  if (bad || worst_i_ >= 0) check_health();
 }
 
 void Simulation::check_health() {
   std::ostringstream msg;
   msg.precision(6);
   msg << "numerical failure at time " << time_ << " (step " << steps_ << "): ";
-  if (!(worst_overlap_ <= kOverlapLimit) && worst_i_ >= 0) {
+  if (worst_i_ >= 0) {
     const auto i = static_cast<std::size_t>(worst_i_);
     msg << "particle " << p_.id[i];
     if (worst_j_ >= 0) {

@@ -1,0 +1,247 @@
+#include "io/run_files.hpp"
+
+#include <cerrno>
+#include <cinttypes>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <type_traits>
+#include <utility>
+
+namespace hopper {
+namespace {
+
+[[noreturn]] void fail(const std::string& path, const std::string& what) {
+  throw std::runtime_error(path + ": " + what);
+}
+
+std::string errno_text() { return std::strerror(errno); }
+
+// status.json keys that are RunStatus fields (everything else goes to `extra`).
+const char* const kStatusKeys[] = {"state",         "stage",     "stage_index", "time",
+                                   "discharge_time", "step",      "progress",    "particles",
+                                   "discharged",     "error",     "wall_seconds",
+                                   "particle_steps_per_s"};
+
+bool is_status_key(const std::string& key) {
+  for (const char* k : kStatusKeys) {
+    if (key == k) return true;
+  }
+  return false;
+}
+
+template <class T>
+void get(const nlohmann::json& j, const char* key, T& out) {
+  const auto it = j.find(key);
+  if (it == j.end()) return;
+  bool ok = false;
+  if constexpr (std::is_same_v<T, std::string>) {
+    ok = it->is_string();
+  } else if constexpr (std::is_floating_point_v<T>) {
+    ok = it->is_number();
+  } else {
+    ok = it->is_number_integer();
+  }
+  if (!ok) {
+    throw std::runtime_error(std::string("status: key \"") + key + "\" has the wrong type (" +
+                             it->type_name() + ")");
+  }
+  out = it->get<T>();
+}
+
+// series.csv numbers. Energies and forces: %.10g, ten significant digits (relative error
+// below 1e-10, far under the noise of a granular packing) at half the width of the %.17g that
+// an exact round trip would need. Times the same: ten digits keep 1e-6 resolution up to
+// t = 1e4, below any stable DEM time step, where a fixed %.6f would lose a sub-microsecond
+// step and pad round values with zeros.
+void put_float(std::string& line, double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  line += buf;
+}
+
+void put_int(std::string& line, std::int64_t v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%" PRId64, v);
+  line += buf;
+}
+
+}  // namespace
+
+// ---- status.json ---------------------------------------------------------------------------
+
+nlohmann::json to_json(const RunStatus& s) {
+  nlohmann::json j = nlohmann::json::object();
+  j["state"] = s.state;
+  j["stage"] = s.stage;
+  j["stage_index"] = s.stage_index;
+  j["time"] = s.time;
+  j["discharge_time"] = s.discharge_time;
+  j["step"] = s.step;
+  j["progress"] = s.progress;
+  j["particles"] = s.particles;
+  j["discharged"] = s.discharged;
+  if (!s.error.empty()) j["error"] = s.error;
+  j["wall_seconds"] = s.wall_seconds;
+  j["particle_steps_per_s"] = s.particle_steps_per_s;
+  if (s.extra.is_object()) {
+    for (const auto& [key, value] : s.extra.items()) {
+      if (!is_status_key(key)) j[key] = value;
+    }
+  }
+  return j;
+}
+
+RunStatus status_from_json(const nlohmann::json& j) {
+  if (!j.is_object()) throw std::runtime_error("status: not a JSON object");
+  RunStatus s;
+  get(j, "state", s.state);
+  get(j, "stage", s.stage);
+  get(j, "stage_index", s.stage_index);
+  get(j, "time", s.time);
+  get(j, "discharge_time", s.discharge_time);
+  get(j, "step", s.step);
+  get(j, "progress", s.progress);
+  get(j, "particles", s.particles);
+  get(j, "discharged", s.discharged);
+  get(j, "error", s.error);
+  get(j, "wall_seconds", s.wall_seconds);
+  get(j, "particle_steps_per_s", s.particle_steps_per_s);
+  for (const auto& [key, value] : j.items()) {
+    if (!is_status_key(key)) s.extra[key] = value;
+  }
+  return s;
+}
+
+void write_status(const std::string& run_dir, const RunStatus& s) {
+  write_json_file((std::filesystem::path(run_dir) / "status.json").string(), to_json(s));
+}
+
+RunStatus read_status(const std::string& run_dir) {
+  const std::string path = (std::filesystem::path(run_dir) / "status.json").string();
+  const nlohmann::json j = read_json_file(path);
+  try {
+    return status_from_json(j);
+  } catch (const std::runtime_error& e) {
+    fail(path, e.what());
+  }
+}
+
+// ---- JSON files ----------------------------------------------------------------------------
+
+void write_json_file(const std::string& path, const nlohmann::json& j) {
+  const std::string tmp = path + ".tmp";
+  const std::string text = j.dump(2) + "\n";
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (f == nullptr) fail(tmp, "cannot create: " + errno_text());
+  const bool written = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  const int write_errno = errno;
+  // fclose flushes: its result tells whether the data reached the OS.
+  const bool closed = std::fclose(f) == 0;
+  if (!written || !closed) {
+    const std::string why = std::strerror(written ? errno : write_errno);
+    std::remove(tmp.c_str());
+    fail(tmp, "cannot write: " + why);
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);  // atomic replacement on POSIX
+  if (ec) {
+    std::remove(tmp.c_str());
+    fail(path, "cannot replace with " + tmp + ": " + ec.message());
+  }
+}
+
+nlohmann::json read_json_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open: " + errno_text());
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) fail(path, "cannot read: " + errno_text());
+  try {
+    return nlohmann::json::parse(text.str());
+  } catch (const nlohmann::json::exception& e) {
+    fail(path, std::string("not valid JSON: ") + e.what());
+  }
+}
+
+// ---- series.csv ----------------------------------------------------------------------------
+
+const char* const kSeriesHeader =
+    "time,stage,particles,discharged,kinetic_energy,wall_force_x,wall_force_y,wall_force_z,"
+    "discharge_time,rotational_energy,potential_energy,elastic_energy,contacts";
+
+SeriesWriter::SeriesWriter(const std::string& path) : path_(path) {
+  file_ = std::fopen(path_.c_str(), "wb");
+  if (file_ == nullptr) fail(path_, "cannot create: " + errno_text());
+  if (std::fputs(kSeriesHeader, file_) < 0 || std::fputc('\n', file_) == EOF ||
+      std::fflush(file_) != 0) {
+    const std::string why = errno_text();
+    close();
+    fail(path_, "cannot write the header: " + why);
+  }
+}
+
+SeriesWriter::~SeriesWriter() { close(); }
+
+SeriesWriter::SeriesWriter(SeriesWriter&& other) noexcept
+    : path_(std::move(other.path_)),
+      file_(std::exchange(other.file_, nullptr)),
+      rows_(other.rows_) {}
+
+SeriesWriter& SeriesWriter::operator=(SeriesWriter&& other) noexcept {
+  if (this != &other) {
+    close();
+    path_ = std::move(other.path_);
+    file_ = std::exchange(other.file_, nullptr);
+    rows_ = other.rows_;
+  }
+  return *this;
+}
+
+void SeriesWriter::close() {
+  if (file_ != nullptr) {
+    std::fclose(file_);
+    file_ = nullptr;
+  }
+}
+
+void SeriesWriter::append(const SeriesRow& r) {
+  if (file_ == nullptr) fail(path_, "append to a closed series writer");
+  std::string line;
+  line.reserve(256);
+  put_float(line, r.time);
+  line += ',';
+  put_int(line, r.stage);
+  line += ',';
+  put_int(line, r.particles);
+  line += ',';
+  put_int(line, r.discharged);
+  line += ',';
+  put_float(line, r.kinetic_energy);
+  for (int k = 0; k < 3; ++k) {
+    line += ',';
+    put_float(line, r.wall_force[k]);
+  }
+  line += ',';
+  put_float(line, r.discharge_time);
+  line += ',';
+  put_float(line, r.rotational_energy);
+  line += ',';
+  put_float(line, r.potential_energy);
+  line += ',';
+  put_float(line, r.elastic_energy);
+  line += ',';
+  put_int(line, r.contacts);
+  line += '\n';
+  // One fwrite of the whole line, then fflush: a process killed after append returns leaves
+  // the row complete in the file.
+  if (std::fwrite(line.data(), 1, line.size(), file_) != line.size() ||
+      std::fflush(file_) != 0) {
+    fail(path_, "cannot write row " + std::to_string(rows_ + 1) + ": " + errno_text());
+  }
+  ++rows_;
+}
+
+}  // namespace hopper

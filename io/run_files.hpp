@@ -1,0 +1,95 @@
+// The small files of a run directory (SPEC.md, "A run directory"): status.json, series.csv,
+// and atomic JSON writes (scene.json). snapshots.h5 is in snapshot_h5.hpp.
+//
+// Crash safety: status.json and every JSON file are replaced by rename, so a reader sees the
+// old or the new content, never a mix; series.csv is flushed after every row, so a killed
+// process leaves every earlier row complete.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace hopper {
+
+// status.json.
+struct RunStatus {
+  std::string state = "queued";  // queued, running, paused, finished, failed, stopped
+  std::string stage;             // current stage name
+  int stage_index = 0;
+  double time = 0;               // since the start [sqrt(d/g)]
+  double discharge_time = 0;     // since the orifice opened [sqrt(d/g)]
+  std::int64_t step = 0;
+  double progress = 0;  // 0..1
+  std::int64_t particles = 0;
+  std::int64_t discharged = 0;
+  std::string error;  // when failed; the key is left out when empty
+  double wall_seconds = 0;          // elapsed wall-clock time [s]
+  double particle_steps_per_s = 0;  // particles x steps per wall-clock second
+  // Further keys, written after the ones above (a key of the same name as a field above is
+  // ignored: the field wins). Reading puts every unknown key here.
+  nlohmann::json extra = nlohmann::json::object();
+};
+
+nlohmann::json to_json(const RunStatus& s);
+// Missing keys keep their defaults. Throws std::runtime_error naming a key of the wrong type.
+RunStatus status_from_json(const nlohmann::json& j);
+
+// Writes RUN_DIR/status.json atomically (RUN_DIR/status.json.tmp, then rename over). One writer
+// per run directory: two concurrent writers would share the temporary file.
+void write_status(const std::string& run_dir, const RunStatus& s);
+// Throws std::runtime_error naming the file when it is missing, unreadable or not a status.
+RunStatus read_status(const std::string& run_dir);
+
+// One row of series.csv.
+struct SeriesRow {
+  double time = 0;  // [sqrt(d/g)]
+  int stage = 0;    // stage index
+  std::int64_t particles = 0;
+  std::int64_t discharged = 0;
+  double kinetic_energy = 0;                  // total: translational + rotational [m g d]
+  Eigen::Vector3d wall_force{0, 0, 0};        // by all particles on all walls [m g]
+  double discharge_time = 0;                  // [sqrt(d/g)]
+  double rotational_energy = 0;               // [m g d]
+  double potential_energy = 0;                // gravitational [m g d]
+  double elastic_energy = 0;                  // stored in the contacts [m g d]
+  std::int64_t contacts = 0;
+};
+
+// The header line of series.csv, without the newline. SPEC.md fixes its first eight columns.
+extern const char* const kSeriesHeader;
+
+// Writes series.csv: the header on construction (truncating the file), then one line per
+// append, each flushed to the OS before append returns.
+class SeriesWriter {
+ public:
+  // Throws std::runtime_error naming the file.
+  explicit SeriesWriter(const std::string& path);
+  ~SeriesWriter();
+  SeriesWriter(const SeriesWriter&) = delete;
+  SeriesWriter& operator=(const SeriesWriter&) = delete;
+  SeriesWriter(SeriesWriter&& other) noexcept;
+  SeriesWriter& operator=(SeriesWriter&& other) noexcept;
+
+  // Throws std::runtime_error naming the file when the write fails (e.g. disk full).
+  void append(const SeriesRow& row);
+  // Closes the file; further appends throw. Also done by the destructor.
+  void close();
+  std::int64_t rows() const { return rows_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  std::FILE* file_ = nullptr;
+  std::int64_t rows_ = 0;
+};
+
+// Writes `j` to `path` atomically (PATH.tmp, then rename over), pretty-printed with 2 spaces
+// and a final newline. Throws std::runtime_error naming the file.
+void write_json_file(const std::string& path, const nlohmann::json& j);
+// Reads and parses a JSON file. Throws std::runtime_error naming the file.
+nlohmann::json read_json_file(const std::string& path);
+
+}  // namespace hopper
