@@ -8,7 +8,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(HOPPER_SANITIZE "Build with a sanitizer: address, undefined, thread or empty" "")
+set(HOPPER_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread")
 option(HOPPER_NATIVE "Tune for this machine's CPU (-march=native)" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -24,7 +24,7 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release" AND HOPPER_NATIVE)
   list(APPEND HOPPER_OPT -march=native)
 endif()
 if(HOPPER_SANITIZE)
-  add_compile_options(-fsanitize=${HOPPER_SANITIZE} -fno-omit-frame-pointer -g)
+  add_compile_options(-fsanitize=${HOPPER_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${HOPPER_SANITIZE})
 endif()
 

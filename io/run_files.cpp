@@ -20,10 +20,9 @@ namespace {
 std::string errno_text() { return std::strerror(errno); }
 
 // status.json keys that are RunStatus fields (everything else goes to `extra`).
-const char* const kStatusKeys[] = {"state",         "stage",     "stage_index", "time",
-                                   "discharge_time", "step",      "progress",    "particles",
-                                   "discharged",     "error",     "wall_seconds",
-                                   "particle_steps_per_s"};
+const char* const kStatusKeys[] = {
+    "state",    "stage",     "stage_index", "time",  "discharge_time", "step",
+    "progress", "particles", "discharged",  "error", "wall_seconds",   "particle_steps_per_s"};
 
 bool is_status_key(const std::string& key) {
   for (const char* k : kStatusKeys) {
@@ -237,8 +236,7 @@ void SeriesWriter::append(const SeriesRow& r) {
   line += '\n';
   // One fwrite of the whole line, then fflush: a process killed after append returns leaves
   // the row complete in the file.
-  if (std::fwrite(line.data(), 1, line.size(), file_) != line.size() ||
-      std::fflush(file_) != 0) {
+  if (std::fwrite(line.data(), 1, line.size(), file_) != line.size() || std::fflush(file_) != 0) {
     fail(path_, "cannot write row " + std::to_string(rows_ + 1) + ": " + errno_text());
   }
   ++rows_;

@@ -19,13 +19,13 @@ struct RunStatus {
   std::string state = "queued";  // queued, running, paused, finished, failed, stopped
   std::string stage;             // current stage name
   int stage_index = 0;
-  double time = 0;               // since the start [sqrt(d/g)]
-  double discharge_time = 0;     // since the orifice opened [sqrt(d/g)]
+  double time = 0;            // since the start [sqrt(d/g)]
+  double discharge_time = 0;  // since the orifice opened [sqrt(d/g)]
   std::int64_t step = 0;
   double progress = 0;  // 0..1
   std::int64_t particles = 0;
   std::int64_t discharged = 0;
-  std::string error;  // when failed; the key is left out when empty
+  std::string error;                // when failed; the key is left out when empty
   double wall_seconds = 0;          // elapsed wall-clock time [s]
   double particle_steps_per_s = 0;  // particles x steps per wall-clock second
   // Further keys, written after the ones above (a key of the same name as a field above is
@@ -49,12 +49,12 @@ struct SeriesRow {
   int stage = 0;    // stage index
   std::int64_t particles = 0;
   std::int64_t discharged = 0;
-  double kinetic_energy = 0;                  // total: translational + rotational [m g d]
-  Eigen::Vector3d wall_force{0, 0, 0};        // by all particles on all walls [m g]
-  double discharge_time = 0;                  // [sqrt(d/g)]
-  double rotational_energy = 0;               // [m g d]
-  double potential_energy = 0;                // gravitational [m g d]
-  double elastic_energy = 0;                  // stored in the contacts [m g d]
+  double kinetic_energy = 0;            // total: translational + rotational [m g d]
+  Eigen::Vector3d wall_force{0, 0, 0};  // by all particles on all walls [m g]
+  double discharge_time = 0;            // [sqrt(d/g)]
+  double rotational_energy = 0;         // [m g d]
+  double potential_energy = 0;          // gravitational [m g d]
+  double elastic_energy = 0;            // stored in the contacts [m g d]
   std::int64_t contacts = 0;
 };
 

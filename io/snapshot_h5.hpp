@@ -7,7 +7,13 @@
 // `contacts/wall` (M, int32), `contacts/torque_i`, `contacts/torque_j`, `contacts/point` (M x 3).
 //
 // Crash safety: the file is opened, one snapshot is appended and the file is closed again, so
-// that a process killed between writes leaves every earlier snapshot readable.
+// that a process killed between writes leaves every earlier snapshot readable. A process killed
+// during an append loses at most that snapshot: /snapshots is laid out so that an append does
+// not rewrite what earlier ones wrote (for the first 4096 snapshots; see snapshot_h5.cpp), and
+// a last snapshot left partly written is not listed (read_snapshot says it is incomplete).
+//
+// Concurrent access: HDF5 locks an open file, so a reader and the writer (in this process or
+// another) can find it busy; every function here then waits, up to 10 s, rather than fail.
 #pragma once
 
 #include <string>
@@ -38,7 +44,9 @@ struct SnapshotInfo {
   double discharge_time = 0;
 };
 
-// Lists the snapshots in a file, in key order. Throws std::runtime_error naming the file.
+// Lists the snapshots in a file, in key order (an incomplete last one left out). A file that
+// SnapshotWriter created but never appended to lists empty. Throws std::runtime_error naming the
+// file when it is missing or not a snapshots file.
 std::vector<SnapshotInfo> list_snapshots(const std::string& path);
 // Reads one snapshot by key ("000003"). Throws std::runtime_error naming the file and key.
 Snapshot read_snapshot(const std::string& path, const std::string& key);

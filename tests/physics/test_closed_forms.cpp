@@ -2,8 +2,15 @@
 // rolling friction, free fall, Newton's third law, and a settled column carried by its walls.
 #include <gtest/gtest.h>
 
-#include <cmath>
+#include <unistd.h>
 
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "app/run_job.hpp"
+#include "io/scene_json.hpp"
 #include "sim/sources.hpp"
 #include "tests/support/scenes.hpp"
 
@@ -118,42 +125,48 @@ TEST(ThirdLaw, ContactForcesAndMomentsSumToZero) {
   }
 }
 
-// A settled column in a closed hopper: the walls carry the whole weight within 0.5%.
-TEST(SettledColumn, WallsCarryTheWholeWeight) {
-  Scene s = empty_scene();
-  s.material = MaterialDef{};
-  s.gravity = {0, 0, -1};
-  all_effects(s);
-  s.hopper = HopperDef{6.0, 2.0, 40.0, 0.5};
-  WallDef cyl;
-  cyl.type = WallType::Cylinder;
-  cyl.radius = 3.0;
-  cyl.z_min = 0;
-  cyl.z_max = 40;
-  cyl.friction = 0.5;
-  WallDef bottom;
-  bottom.type = WallType::Bottom;
-  bottom.z = 0;
-  bottom.orifice_radius = 1.0;
-  bottom.friction = 0.5;
-  s.walls = {cyl, bottom};
-  s.particles.kind = SourceKind::Fill;
-  s.particles.fill.count = 300;
-  s.particles.fill.initial_speed = 0.2;
-  s.particles.physical_state = false;
-  Simulation sim(s, 2);
+// A settled column in a closed hopper: the walls carry the whole weight within 0.5%, as
+// series.csv reports it (wall_force_z, the force the particles exert on all walls).
+TEST(SettledColumn, WallsCarryTheWholeWeightInSeriesCsv) {
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / ("hopper_column_" + std::to_string(getpid())))
+          .string();
+  std::filesystem::remove_all(dir);
+  nlohmann::json j = {
+      {"name", "column"},
+      {"hopper", {{"diameter", 6.0}, {"orifice_diameter", 2.0}, {"height", 40.0}}},
+      {"particles", {{"fill", {{"count", 300}, {"initial_speed", 0.2}}}}},
+      {"stages", {{{"name", "settle"}, {"until", {{"kinetic_energy_below", 1e-7}}},
+                   {"max_duration", 200}}}},
+      {"output", {{"snapshot_interval", 0}, {"series_interval", 1.0}}}};
+  const LoadedScene scene = parse_scene(j, "");
+  RunOptions opt;
+  opt.out_dir = dir;
+  opt.threads = 2;
+  const RunStatus st = run_scene(scene, opt);
+  ASSERT_EQ(st.state, "finished");
+  ASSERT_LT(st.time, 200.0) << "did not settle";
+
+  std::ifstream in(dir + "/series.csv");
+  std::string header, line, last;
+  std::getline(in, header);
+  ASSERT_EQ(header.rfind("time,stage,particles,discharged,kinetic_energy,wall_force_x,"
+                         "wall_force_y,wall_force_z", 0),
+            0u);
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  std::vector<double> cols;
+  std::stringstream ss(last);
+  for (std::string c; std::getline(ss, c, ',');) cols.push_back(std::stod(c));
+  ASSERT_GE(cols.size(), 8u);
+  // The weight of what is in the hopper: 300 spheres of mass d^3 (density 6/pi).
+  Simulation sim(scene.scene, 1);
   double weight = 0;
   for (double m : sim.particles().mass) weight += m;
-  // Settle until the kinetic energy per particle is tiny.
-  int guard = 0;
-  do {
-    sim.run_steps(500);
-  } while (sim.kinetic_energy_per_particle() > 1e-7 && ++guard < 200);
-  ASSERT_LT(sim.kinetic_energy_per_particle(), 1e-7);
-  const Vec3 f = sim.wall_force();
-  EXPECT_NEAR(f.z(), -weight, 0.005 * weight);
-  EXPECT_LT(std::hypot(f.x(), f.y()), 0.005 * weight);
-  EXPECT_EQ(sim.discharged(), 0);  // the plug held
+  EXPECT_EQ(cols[3], 0.0);  // nothing discharged through the plug
+  EXPECT_NEAR(cols[7], -weight, 0.005 * weight);
+  EXPECT_LT(std::hypot(cols[5], cols[6]), 0.005 * weight);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -139,8 +139,7 @@ TEST_F(RunFiles, StatusErrorsNameTheFileAndKey) {
   EXPECT_NE(msg.find("not a JSON object"), std::string::npos) << msg;
 
   msg = message_of([&] { write_status((dir_ / "missing").string(), RunStatus{}); });
-  EXPECT_NE(msg.find((dir_ / "missing" / "status.json.tmp").string()), std::string::npos)
-      << msg;
+  EXPECT_NE(msg.find((dir_ / "missing" / "status.json.tmp").string()), std::string::npos) << msg;
 }
 
 // A reader polling status.json while it is rewritten sees one whole version or the other.
