@@ -1,6 +1,7 @@
 // hopper: the command line (SPEC.md "Command line").
 #include <csignal>
 #include <cstdlib>
+#include <unistd.h>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -18,6 +19,8 @@
 #endif
 
 namespace {
+
+const char* const kSpinCount = "10000";
 
 const char* kUsage =
     "usage:\n"
@@ -109,11 +112,15 @@ int cmd_bench(const hopper::Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // OpenMP threads that wait at a barrier spin for a while before sleeping. On a shared
-  // machine (another process on the other core) a long spin steals the core from the thread
-  // being waited for; a short spin keeps barriers cheap without that. Must be set before the
-  // OpenMP runtime starts; a user's own setting wins.
-  setenv("GOMP_SPINCOUNT", "20000", 0);
+  // OpenMP threads that wait at a barrier spin for a while before sleeping (libgomp: 300,000
+  // spins). On a shared machine a long spin steals the core from the thread being waited for,
+  // and a step has several barriers: 2 threads ran 10-30x slower than 1 under load. A short
+  // spin keeps barriers cheap without that. libgomp reads its settings when it is loaded,
+  // before main, so the process starts itself again with the setting; a user's own wins.
+  if (std::getenv("GOMP_SPINCOUNT") == nullptr && std::getenv("OMP_WAIT_POLICY") == nullptr) {
+    setenv("GOMP_SPINCOUNT", kSpinCount, 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: then carry on as we are
+  }
   try {
     const hopper::Args a = hopper::parse_args(
         argc, argv, {"out", "threads", "steps", "repeat", "settled", "save-settled"},

@@ -104,13 +104,13 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       const std::int64_t s = sim.step_count();
       const bool stage_changed = runner.stage_index() != last_stage;
       last_stage = runner.stage_index();
-      if (s % series_every == 0 || stage_changed || runner.done()) {
+      // A snapshot step always has its series row too (SPEC.md: a row at least every
+      // snapshot interval); the last step has both.
+      const bool snap_due = snap_every > 0 && (s % snap_every == 0 || runner.done());
+      if (s % series_every == 0 || snap_due || stage_changed || runner.done()) {
         series.append(series_row(sim, runner));
       }
-      if ((snap_every > 0 && s % snap_every == 0) || (runner.done() && snap_every > 0 &&
-                                                      s % snap_every != 0)) {
-        write_snapshot();
-      }
+      if (snap_due) write_snapshot();
       const auto now = clock::now();
       if (std::chrono::duration<double>(now - last_status).count() >= opt.status_period) {
         last_status = now;

@@ -19,6 +19,8 @@ namespace {
 constexpr double kSpeedLimit = 100.0;
 // Overlaps beyond this fraction of the smaller radius are outside what Hertz contact means.
 constexpr double kOverlapLimit = 0.5;
+// How often the total energy is checked for growth [sqrt(d/g)].
+constexpr double kEnergyCheckInterval = 0.1;
 
 template <bool F, bool ND, bool TD, bool R>
 struct Fx {
@@ -80,11 +82,27 @@ Simulation::Simulation(const Scene& scene, int threads)
   wall_hist_.assign(p_.size() * nw, ContactHistory{});
   wall_force_.assign(p_.size() * nw, ContactForce{});
   wall_touch_.assign(p_.size() * nw, 0);
+  for (const Wall& w : walls_) {
+    if (w.type == WallType::Bottom && w.bottom.orifice_radius > 0 &&
+        w.bottom.orifice_radius < r_max_) {
+      throw SourceError("the orifice (radius " + std::to_string(w.bottom.orifice_radius) +
+                        ") is narrower than the largest particle (radius " +
+                        std::to_string(r_max_) + "): nothing could pass it");
+    }
+  }
   rebuild();
   // A snapshot is a physical state and is continued as it is; a list or text file gives only
   // geometry, and the overlaps it holds are released gradually (sim/contact/contact_law.hpp).
   if (scene.particles.kind != SourceKind::Fill && !is_physical_state(scene)) mark_initial_overlaps();
   compute_forces();
+  // Growth of the total energy by more than lifting every particle by one diameter (or giving
+  // it unit speed, without gravity) is a blow-up: the model only dissipates, and the release of
+  // initial overlaps adds far less.
+  double mass = 0;
+  for (double m : p_.mass) mass += m;
+  energy_tolerance_ = mass * std::max(1.0, g_.norm());
+  energy_floor_ = energies().total();
+  next_energy_check_ = 1;
 }
 
 void Simulation::open_orifice() {
@@ -100,6 +118,13 @@ double Simulation::safe_time_step() const {
 
 void Simulation::rebuild() {
   const std::size_t nw = walls_.size();
+  // What leaves the system takes its energy along; the energy check counts it as still there.
+  const Vec3 g = gravity_on_ ? g_ : Vec3::Zero();
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    if (p_.x[i].z() >= removal_z_) continue;
+    removed_energy_ += 0.5 * p_.mass[i] * p_.v[i].squaredNorm() +
+                       0.5 / p_.inv_inertia[i] * p_.w[i].squaredNorm() - p_.mass[i] * g.dot(p_.x[i]);
+  }
   RebuildResult r = rebuild_neighbor_list(p_, list_, removal_z_, threads_);
   discharged_ += r.removed;
   if (nw > 0) {
@@ -151,14 +176,17 @@ void Simulation::mark_initial_overlaps() {
   }
 }
 
-ContactGeometry Simulation::pair_geometry(std::size_t i, std::size_t j, const Vec3& n,
+inline ContactGeometry Simulation::pair_geometry(std::size_t i, std::size_t j, const Vec3& n,
                                           double dist) const {
   ContactGeometry g;
   const double ri = p_.radius[i], rj = p_.radius[j];
   g.n = n;
   g.delta = ri + rj - dist;
-  g.r_star = ri * rj / (ri + rj);
-  g.m_star = p_.mass[i] * p_.mass[j] / (p_.mass[i] + p_.mass[j]);
+  // R* = ri rj / (ri + rj) and m* = mi mj / (mi + mj) with one division.
+  const double mi = p_.mass[i], mj = p_.mass[j];
+  const double inv = 1.0 / ((ri + rj) * (mi + mj));
+  g.r_star = ri * rj * (mi + mj) * inv;
+  g.m_star = mi * mj * (ri + rj) * inv;
   // The contact point is the middle of the overlap.
   g.arm_i = ri - 0.5 * g.delta;
   g.arm_j = rj - 0.5 * g.delta;
@@ -198,7 +226,8 @@ void Simulation::pair_kernel() {
           continue;
         }
         const double dist = std::sqrt(d2);
-        if (!(sum - dist <= kOverlapLimit * std::min(ri, p_.radius[j])) ||
+        // The part of an initial overlap still being released is not a sign of trouble.
+        if (!(sum - dist - L.history[k].delta_ref <= kOverlapLimit * std::min(ri, p_.radius[j])) ||
             !(dist > 1e-9 * sum)) [[unlikely]] {
           if (t_wi < 0) {  // the first in this thread's rows; reported after the step
             t_wi = static_cast<std::int64_t>(i);
@@ -206,7 +235,7 @@ void Simulation::pair_kernel() {
           }
           continue;
         }
-        const ContactGeometry g = pair_geometry(i, j, d / dist, dist);
+        const ContactGeometry g = pair_geometry(i, j, d * (1.0 / dist), dist);
         const ContactForce c = contact_force<F::friction, F::normal_damping,
                                              F::tangential_damping, F::rolling>(
             pair_params_, g, L.history[k], dt);
@@ -262,7 +291,7 @@ void Simulation::wall_kernel(std::size_t w) {
         }
         continue;
       }
-      if (!(delta <= kOverlapLimit * ri)) [[unlikely]] {
+      if (!(delta - wall_hist_[s].delta_ref <= kOverlapLimit * ri)) [[unlikely]] {
         if (t_i < 0) t_i = static_cast<std::int64_t>(i);
         continue;
       }
@@ -382,6 +411,10 @@ void Simulation::step() {
   time_ += dt_;
   ++steps_;
   if (bad || worst_i_ >= 0) check_health();
+  if (steps_ >= next_energy_check_) {
+    next_energy_check_ = steps_ + std::max<std::int64_t>(1, std::llround(kEnergyCheckInterval / dt_));
+    check_energy();
+  }
 }
 
 void Simulation::check_health() {
@@ -411,10 +444,36 @@ void Simulation::check_health() {
       }
     }
   }
-  msg << ". The time step " << dt_ << " is too large for this material: use time_step <= "
-      << safe_time_step() << " (0.1 x the Rayleigh time of the smallest particle, diameter "
-      << 2.0 * r_min_ << ")";
+  append_advice(msg);
   throw NumericalFailure(msg.str());
+}
+
+void Simulation::append_advice(std::ostringstream& msg) const {
+  const double safe = safe_time_step();
+  if (dt_ > safe) {
+    msg << ". The time step " << dt_ << " is too large for this material: use time_step <= "
+        << safe << " (0.1 x the Rayleigh time of the smallest particle, diameter "
+        << 2.0 * r_min_ << ")";
+  } else {
+    msg << ". The time step " << dt_ << " is within the safe time step " << safe
+        << ", so look at the initial state: coincident or deeply overlapping particles, or "
+           "particles placed outside the walls";
+  }
+}
+
+void Simulation::check_energy() {
+  const Energies e = energies();
+  const double total = e.total() + removed_energy_;
+  if (!std::isfinite(total) || total > energy_floor_ + energy_tolerance_) {
+    std::ostringstream msg;
+    msg.precision(6);
+    msg << "numerical failure at time " << time_ << " (step " << steps_
+        << "): the total energy rose from " << energy_floor_ << " to " << total
+        << " (no part of the model creates energy)";
+    append_advice(msg);
+    throw NumericalFailure(msg.str());
+  }
+  energy_floor_ = std::min(energy_floor_, total);
 }
 
 Vec3 Simulation::wall_force() const {

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -101,8 +102,10 @@ class Simulation {
   void rebuild();
   void compute_forces();
   void check_health();
+  void check_energy();
+  void append_advice(std::ostringstream& msg) const;
   void mark_initial_overlaps();
-  ContactGeometry pair_geometry(std::size_t i, std::size_t j, const Vec3& n, double dist) const;
+  [[gnu::always_inline]] ContactGeometry pair_geometry(std::size_t i, std::size_t j, const Vec3& n, double dist) const;
 
   template <class Fx>
   void pair_kernel();
@@ -136,6 +139,12 @@ class Simulation {
   double opened_at_ = 0;
   bool need_rebuild_ = true;
   double r_min_ = 0, r_max_ = 0;
+
+  // Energy-growth detection: the lowest total energy seen (counting what left the system).
+  double energy_floor_ = 0;
+  double energy_tolerance_ = 0;
+  double removed_energy_ = 0;
+  std::int64_t next_energy_check_ = 1;
 
   // Blow-up detection, per force evaluation.
   double worst_overlap_ = 0;  // overlap / smaller radius

@@ -12,7 +12,9 @@ target_link_libraries(hopper_unit_tests PRIVATE hopper_app GTest::gtest GTest::g
 target_compile_definitions(hopper_unit_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   HOPPER_BINARY="$<TARGET_FILE:hopper>")
 add_dependencies(hopper_unit_tests hopper)
-gtest_discover_tests(hopper_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+# Short OpenMP barrier spins, as the hopper binary sets for itself (app/main.cpp).
+gtest_discover_tests(hopper_unit_tests PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
+  DISCOVERY_TIMEOUT 60)
 
 add_executable(hopper_physics_tests ${PHYSICS_TESTS})
 hopper_target(hopper_physics_tests)
@@ -20,4 +22,5 @@ target_link_libraries(hopper_physics_tests PRIVATE hopper_app GTest::gtest GTest
 target_compile_definitions(hopper_physics_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   HOPPER_BINARY="$<TARGET_FILE:hopper>")
 add_dependencies(hopper_physics_tests hopper)
-gtest_discover_tests(hopper_physics_tests PROPERTIES LABELS physics DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(hopper_physics_tests PROPERTIES LABELS physics
+  ENVIRONMENT GOMP_SPINCOUNT=10000 DISCOVERY_TIMEOUT 60)

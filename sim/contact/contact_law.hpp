@@ -25,7 +25,7 @@ inline constexpr double kOverlapReleaseSpeed = 0.1;
 inline constexpr double kInitialOverlapKept = 0.01;
 
 template <bool Friction, bool NormalDamping, bool TangentialDamping, bool Rolling>
-inline ContactForce contact_force(const ContactParams& p, const ContactGeometry& g,
+[[gnu::always_inline]] inline ContactForce contact_force(const ContactParams& p, const ContactGeometry& g,
                                   ContactHistory& h, double dt) {
   double delta = g.delta;
   if (h.delta_ref > 0.0) [[unlikely]] {

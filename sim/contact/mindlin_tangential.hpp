@@ -36,7 +36,7 @@ inline void rotate_into_plane(Vec3& xi, const Vec3& n) {
 // Damping). f_ne is |f_ne|; delta the overlap used for delta_max; v_t the tangential relative
 // velocity at the contact.
 template <bool Damping>
-inline Vec3 force(const ContactParams& p, double m_star, double f_ne, double delta,
+[[gnu::always_inline]] inline Vec3 force(const ContactParams& p, double m_star, double f_ne, double delta,
                   const Vec3& v_t, double dt, Vec3& xi) {
   xi += v_t * dt;
   const double d_max = p.mu * p.slip_ratio * delta;
@@ -46,10 +46,11 @@ inline Vec3 force(const ContactParams& p, double m_star, double f_ne, double del
     xi.setZero();
     return Vec3::Zero();
   }
+  const double inv_d_max = 1.0 / d_max;
   if (s2 == 0.0) {
     // No displacement has no direction: only the damping of a stuck contact acts.
     if constexpr (Damping) {
-      const double k_t = 1.5 * p.mu * f_ne / d_max;
+      const double k_t = 1.5 * p.mu * f_ne * inv_d_max;
       return -2.0 * p.c_t * std::sqrt(m_star * k_t) * v_t;
     }
     return Vec3::Zero();
@@ -58,13 +59,13 @@ inline Vec3 force(const ContactParams& p, double m_star, double f_ne, double del
   if (s >= d_max) {
     // Gross sliding: Coulomb, the spring held at delta_max, no damping (eq. 6 vanishes).
     xi *= d_max / s;
-    return (-p.mu * f_ne / d_max) * xi;
+    return (-p.mu * f_ne * inv_d_max) * xi;
   }
-  const double rest = 1.0 - s / d_max;  // in (0, 1]
+  const double rest = 1.0 - s * inv_d_max;  // in (0, 1]
   const double root = std::sqrt(rest);
   Vec3 f = (-p.mu * f_ne * (1.0 - rest * root) / s) * xi;
   if constexpr (Damping) {
-    const double k_t = 1.5 * p.mu * f_ne * root / d_max;
+    const double k_t = 1.5 * p.mu * f_ne * root * inv_d_max;
     f -= 2.0 * p.c_t * std::sqrt(m_star * k_t) * v_t;
   }
   return f;
