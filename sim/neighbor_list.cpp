@@ -162,7 +162,6 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
       }
     }
   }
-  list.force.assign(list.j.size(), ContactForce{});
   list.touching.assign(list.j.size(), 0);
 
   // (5) the transpose.
@@ -172,7 +171,12 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   list.in_entry.resize(list.j.size());
   std::vector<std::uint32_t>& fill = list.scratch.fill;
   fill.assign(list.in_start.begin(), list.in_start.end() - 1);
-  for (std::uint32_t e = 0; e < list.j.size(); ++e) list.in_entry[fill[list.j[e]]++] = e;
+  list.in_pos.resize(list.j.size());
+  for (std::uint32_t e = 0; e < list.j.size(); ++e) {
+    list.in_pos[e] = fill[list.j[e]]++;
+    list.in_entry[list.in_pos[e]] = e;
+  }
+  list.slot.assign(list.j.size(), NeighborList::Slot{Vec3::Zero(), Vec3::Zero()});
 
   list.x_ref = p.x;
   ++list.builds;

@@ -24,12 +24,22 @@ struct NeighborList {
   std::vector<std::uint32_t> start;
   std::vector<std::uint32_t> j;
   std::vector<ContactHistory> history;  // aligned with j
-  std::vector<ContactForce> force;      // aligned with j: this step's force on i
   std::vector<std::uint8_t> touching;   // aligned with j: in contact this step
 
-  // Transpose: the entries k whose j[k] is particle p are in_entry[in_start[p] .. in_start[p+1]).
+  // Transpose: the entries k whose j[k] is particle p are in_entry[in_start[p] .. in_start[p+1]),
+  // and entry k sits at position in_pos[k] of it.
   std::vector<std::uint32_t> in_start;
   std::vector<std::uint32_t> in_entry;
+  std::vector<std::uint32_t> in_pos;
+  // This step's result of each entry, stored in transpose order so that the gather reads each
+  // particle's slots contiguously: the force on i (j gets its negative) and the torque on j.
+  // Zero when not touching. The rest of a contact's result (normal force, torque on i) follows
+  // from these and the geometry (Simulation::contacts).
+  struct Slot {
+    Vec3 force;
+    Vec3 torque_j;
+  };
+  std::vector<Slot> slot;
 
   std::vector<Vec3> x_ref;  // positions at the last rebuild
   std::int64_t builds = 0;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <sstream>
@@ -76,7 +77,8 @@ Simulation::Simulation(const Scene& scene, int threads)
     r_max_ = std::max(r_max_, r);
   }
   // The skin trades list length against rebuild frequency; a tenth of the largest diameter
-  // is LIGGGHTS's and LAMMPS's usual choice for granular flow.
+  // is the usual choice for granular flow; measured here, 0.05-0.25 d were all within 6% of it
+  // on the paper's hopper (bench/README.md).
   list_.skin = 0.2 * r_max_;
   const std::size_t nw = walls_.size();
   wall_hist_.assign(p_.size() * nw, ContactHistory{});
@@ -140,6 +142,17 @@ void Simulation::rebuild() {
     wall_hist_.swap(h);
     wall_force_.swap(f);
     wall_touch_.swap(t);
+  }
+  // The particles each wall can reach before the next build (sorted, so the wall kernels
+  // visit them in storage order).
+  wall_near_.resize(nw);
+  for (std::size_t w = 0; w < nw; ++w) {
+    wall_near_[w].clear();
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+      if (walls_[w].near(p_.x[i], p_.radius[i], list_.skin) || wall_touch_[i * nw + w]) {
+        wall_near_[w].push_back(static_cast<std::uint32_t>(i));
+      }
+    }
   }
   // Entries whose history was carried over were touching at the last evaluation.
   for (std::size_t k = 0; k < list_.entries(); ++k) {
@@ -221,7 +234,7 @@ void Simulation::pair_kernel() {
           if (L.touching[k]) {
             L.touching[k] = 0;
             L.history[k] = ContactHistory{};
-            L.force[k] = ContactForce{};
+            L.slot[L.in_pos[k]] = NeighborList::Slot{Vec3::Zero(), Vec3::Zero()};
           }
           continue;
         }
@@ -239,7 +252,7 @@ void Simulation::pair_kernel() {
         const ContactForce c = contact_force<F::friction, F::normal_damping,
                                              F::tangential_damping, F::rolling>(
             pair_params_, g, L.history[k], dt);
-        L.force[k] = c;
+        L.slot[L.in_pos[k]] = NeighborList::Slot{c.force, c.torque_j};
         L.touching[k] = 1;
         f_i += c.force;
         t_i += c.torque_i;
@@ -268,7 +281,8 @@ void Simulation::pair_kernel() {
 
 template <class F>
 void Simulation::wall_kernel(std::size_t w) {
-  const std::size_t n = p_.size(), nw = walls_.size();
+  const std::vector<std::uint32_t>& near = wall_near_[w];
+  const std::size_t n = near.size(), nw = walls_.size();
   const double dt = dt_;
   const Wall& wall = walls_[w];
   const ContactParams& params = wall_params_[w];
@@ -278,7 +292,8 @@ void Simulation::wall_kernel(std::size_t w) {
   {
     std::int64_t t_i = -1;
 #pragma omp for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t q = 0; q < n; ++q) {
+      const std::size_t i = near[q];
       const std::size_t s = i * nw + w;
       Vec3 nrm;
       double delta = 0;
@@ -336,10 +351,8 @@ void Simulation::gather() {
   for (std::size_t i = 0; i < n; ++i) {
     Vec3 f = p_.f[i], t = p_.t[i];  // i's own row, summed by the pair kernel
     for (std::uint32_t q = L.in_start[i]; q < L.in_start[i + 1]; ++q) {
-      const std::uint32_t k = L.in_entry[q];
-      if (!L.touching[k]) continue;
-      f -= L.force[k].force;
-      t += L.force[k].torque_j;
+      f -= L.slot[q].force;  // zero for entries not touching
+      t += L.slot[q].torque_j;
     }
     p_.f[i] = f;
     p_.t[i] = t;
@@ -549,14 +562,19 @@ std::vector<ContactRecord> Simulation::contacts() const {
       if (dist == 0) continue;
       const Vec3 n = d / dist;
       const double delta = p_.radius[i] + p_.radius[j] - dist;
+      const NeighborList::Slot& sl = list_.slot[list_.in_pos[k]];
       ContactRecord c;
       c.i = p_.id[i];
       c.j = p_.id[j];
-      c.force = list_.force[k].force;
-      c.normal_force = list_.force[k].normal * n;
-      c.torque_i = list_.force[k].torque_i;
-      c.torque_j = list_.force[k].torque_j;
-      c.point = p_.x[i] - (p_.radius[i] - 0.5 * delta) * n;
+      c.force = sl.force;
+      c.normal_force = sl.force.dot(n) * n;
+      c.torque_j = sl.torque_j;
+      // torque_j = -arm_j n x f_t - m_r and torque_i = -arm_i n x f_t + m_r (contact_law.hpp).
+      const Vec3 n_x_ft = n.cross(sl.force - c.normal_force);
+      const double arm_i = p_.radius[i] - 0.5 * delta, arm_j = p_.radius[j] - 0.5 * delta;
+      const Vec3 m_r = -(sl.torque_j + arm_j * n_x_ft);
+      c.torque_i = -arm_i * n_x_ft + m_r;
+      c.point = p_.x[i] - arm_i * n;
       out.push_back(c);
     }
   }

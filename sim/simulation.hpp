@@ -131,6 +131,8 @@ class Simulation {
   std::vector<ContactHistory> wall_hist_;
   std::vector<ContactForce> wall_force_;
   std::vector<std::uint8_t> wall_touch_;
+  // Per wall: the particles near enough to touch it before the next list build.
+  std::vector<std::vector<std::uint32_t>> wall_near_;
 
   double time_ = 0;
   std::int64_t steps_ = 0;

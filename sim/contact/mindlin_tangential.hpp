@@ -22,15 +22,11 @@
 
 namespace hopper::mindlin {
 
-// Turns the spring into the current tangent plane, keeping its length (the contact may have
-// rotated since the last step).
-inline void rotate_into_plane(Vec3& xi, const Vec3& n) {
-  const double len2 = xi.squaredNorm();
-  if (len2 == 0.0) return;
-  xi -= xi.dot(n) * n;
-  const double proj2 = xi.squaredNorm();
-  if (proj2 > 0.0) xi *= std::sqrt(len2 / proj2);
-}
+// Turns the spring into the current tangent plane (the contact may have rotated since the last
+// step) by removing its normal part, as LAMMPS's gran/hooke/history does. The length lost is
+// second order in the rotation per step ((v_t dt / R)^2 / 2, about 1e-10 here), so the rescale
+// to the old length, a division and a square root per contact, is not worth its cost.
+inline void rotate_into_plane(Vec3& xi, const Vec3& n) { xi -= xi.dot(n) * n; }
 
 // Advances the spring by v_t dt and returns the tangential force on i (eq. 5, plus eq. 6 when
 // Damping). f_ne is |f_ne|; delta the overlap used for delta_max; v_t the tangential relative

@@ -16,10 +16,11 @@ namespace hopper::rolling {
 // Torque on i; j receives its negative. f_n is the magnitude of the total normal force.
 inline Vec3 torque(const ContactParams& p, double f_n, const Vec3& w_rel, const Vec3& n) {
   const Vec3 w_t = w_rel - w_rel.dot(n) * n;
-  const double w = w_t.norm();
-  if (w == 0.0) return Vec3::Zero();
-  const double m = std::min(p.mu_r * f_n, p.mu_r_visc * w);
-  return (-m / w) * w_t;
+  const double w2 = w_t.squaredNorm();
+  const double cap = p.mu_r * f_n;
+  // Viscous branch (mu_r' |w_t| below the cap): no square root needed.
+  if (p.mu_r_visc * p.mu_r_visc * w2 <= cap * cap) return -p.mu_r_visc * w_t;
+  return (-cap / std::sqrt(w2)) * w_t;
 }
 
 }  // namespace hopper::rolling

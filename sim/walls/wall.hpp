@@ -3,6 +3,8 @@
 // contact law as particle pairs (sim/contact/contact_law.hpp).
 #pragma once
 
+#include <cmath>
+
 #include "sim/scene.hpp"
 #include "sim/vec.hpp"
 #include "sim/walls/bottom.hpp"
@@ -30,6 +32,25 @@ struct Wall {
         return walls::touch(bottom, orifice_open, x, r, n, delta);
     }
     return false;
+  }
+
+  // Whether a sphere of radius r at x could touch the wall after moving up to half of `skin`:
+  // a superset of touch(), for the list of candidates kept between neighbour-list builds. The
+  // bottom counts as closed (its plate and plug cover more than the open annulus).
+  bool near(const Vec3& x, double r, double skin) const {
+    const double reach = r + skin;
+    switch (type) {
+      case WallType::Plane:
+        return (x - plane.point).dot(plane.normal) < reach;
+      case WallType::Cylinder: {
+        if (x.z() < cylinder.z_min - skin || x.z() > cylinder.z_max + skin) return false;
+        const double inner = cylinder.radius - reach;
+        return inner <= 0.0 || x.x() * x.x() + x.y() * x.y() > inner * inner;
+      }
+      case WallType::Bottom:
+        return std::abs(x.z() - bottom.z) < reach;
+    }
+    return true;
   }
 };
 
