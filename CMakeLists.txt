@@ -39,6 +39,12 @@ add_library(hopper_sim STATIC ${SIM_SOURCES})
 hopper_target(hopper_sim)
 target_link_libraries(hopper_sim PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX Threads::Threads)
 
+# analysis/: what is computed from snapshots (packing measures; the averaging arrives here).
+file(GLOB_RECURSE ANALYSIS_SOURCES CONFIGURE_DEPENDS analysis/*.cpp)
+add_library(hopper_analysis STATIC ${ANALYSIS_SOURCES})
+hopper_target(hopper_analysis)
+target_link_libraries(hopper_analysis PUBLIC hopper_sim)
+
 # io/: scene JSON, run directory files, HDF5. The only place JSON and HDF5 appear.
 file(GLOB_RECURSE IO_SOURCES CONFIGURE_DEPENDS io/*.cpp)
 add_library(hopper_io STATIC ${IO_SOURCES})
@@ -51,7 +57,7 @@ file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)
 list(FILTER APP_LIB_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
 add_library(hopper_app STATIC ${APP_LIB_SOURCES})
 hopper_target(hopper_app)
-target_link_libraries(hopper_app PUBLIC hopper_io)
+target_link_libraries(hopper_app PUBLIC hopper_io hopper_analysis)
 
 add_executable(hopper app/main.cpp)
 hopper_target(hopper)

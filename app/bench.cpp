@@ -34,6 +34,26 @@ std::vector<ParticleInit> state_of(const Simulation& sim) {
   return out;
 }
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Force evaluations per second on the frozen settled state: the cost of the contact loops alone,
+// free of what an effect does to the dynamics (a packing without damping rattles, and rattling
+// rebuilds the list more often).
+double force_evaluations_per_s(const Scene& scene, int threads, int evaluations, int repeat) {
+  std::vector<double> runs;
+  for (int r = 0; r < repeat; ++r) {
+    Simulation sim(scene, threads);
+    sim.open_orifice();
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < evaluations; ++k) sim.evaluate_forces();
+    runs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return evaluations / median(runs);
+}
+
 struct Timing {
   double median_s = 0;
   std::vector<double> runs;
@@ -59,9 +79,7 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
     t.contacts_per_particle = static_cast<double>(sim.contact_count()) /
                               static_cast<double>(std::max<std::size_t>(1, t.particles));
   }
-  std::vector<double> sorted = t.runs;
-  std::sort(sorted.begin(), sorted.end());
-  t.median_s = sorted[sorted.size() / 2];
+  t.median_s = median(t.runs);
   return t;
 }
 
@@ -120,8 +138,13 @@ nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
       {"settled_time", settled_time},
   };
   if (opt.effects_table) {
+    const int evals = static_cast<int>(std::max<long long>(50, opt.steps / 2));
+    const double np = static_cast<double>(full.particles);
+    const double full_evals = force_evaluations_per_s(base, threads, evals, opt.repeat);
     nlohmann::json table = nlohmann::json::array();
-    table.push_back({{"model", "full"}, {"particle_steps_per_s", rate(full)}});
+    table.push_back({{"model", "full"},
+                     {"particle_steps_per_s", rate(full)},
+                     {"force_evaluations_particles_per_s", full_evals * np}});
     for (const char* name :
          {"rolling_friction", "tangential_damping", "normal_damping", "friction"}) {
       Scene s = base;
@@ -131,9 +154,12 @@ nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
       if (n == "normal_damping") s.effects.normal_damping = false;
       if (n == "friction") s.effects.friction = false;
       const Timing t = time_variant(s, threads, opt.steps, opt.repeat);
+      const double evals_per_s = force_evaluations_per_s(s, threads, evals, opt.repeat);
+      // The share of the full model's force evaluation that the effect costs.
       table.push_back({{"model", "without " + n},
                        {"particle_steps_per_s", rate(t)},
-                       {"cost_of_effect", 1.0 - rate(full) / rate(t)}});
+                       {"force_evaluations_particles_per_s", evals_per_s * np},
+                       {"cost_of_effect", 1.0 - full_evals / evals_per_s}});
     }
     out["effects"] = table;
   }

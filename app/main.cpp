@@ -74,9 +74,18 @@ int cmd_run(const hopper::Args& a) {
   opt.threads = static_cast<int>(a.get_int("threads", 0));
   opt.stop = &g_stop;
   hopper::ProgressReporter progress;
+  bool packing_shown = false;
   opt.on_status = [&](const hopper::RunStatus& st) {
     progress.update(st.progress, st.stage, st.time, st.particles, st.discharged,
                     st.particle_steps_per_s);
+    if (!packing_shown && st.extra.contains("packing")) {
+      packing_shown = true;
+      const auto& p = st.extra["packing"];
+      progress.note("settled bed at t=" + std::to_string(p["time"].get<double>()) + ": height " +
+                    std::to_string(p["bed_height"].get<double>()) + " d (top " +
+                    std::to_string(p["top"].get<double>()) + " d), packing fraction " +
+                    std::to_string(p["packing_fraction"].get<double>()));
+    }
   };
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);

@@ -28,6 +28,12 @@ void ProgressReporter::update(double progress, const std::string& stage, double 
   last_percent_ = std::max(last_percent_, percent);
 }
 
+void ProgressReporter::note(const std::string& line) {
+  if (tty_ && drawn_) std::fprintf(stderr, "\n");
+  std::fprintf(stderr, "%s\n", line.c_str());
+  drawn_ = false;
+}
+
 void ProgressReporter::finish() {
   if (tty_ && drawn_) std::fprintf(stderr, "\n");
 }

@@ -12,6 +12,8 @@ class ProgressReporter {
   void update(double progress, const std::string& stage, double time, long long particles,
               long long discharged, double rate);
   void finish();
+  // A line of its own (the bar, if any, is redrawn after it).
+  void note(const std::string& line);
 
  private:
   bool tty_;

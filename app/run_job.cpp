@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 
+#include "analysis/packing.hpp"
 #include "io/snapshot_h5.hpp"
 #include "sim/simulation.hpp"
 #include "sim/stage_runner.hpp"
@@ -89,6 +90,22 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
     if (snaps) snaps->append(sim.snapshot(scene.output.contacts));
   };
 
+  // The settled bed, measured when the orifice opens (or at the end of a run that never opens
+  // it): height and packing fraction, in status.json as "packing".
+  bool packing_done = false;
+  auto report_packing = [&] {
+    if (packing_done || !scene.hopper) return;
+    packing_done = true;
+    const PackingReport pr = measure_packing(sim.snapshot(false), scene.hopper->diameter / 2.0,
+                                             0.0, scene.material.density);
+    st.extra["packing"] = {{"time", sim.time()},
+                           {"particles", pr.particles},
+                           {"top", pr.top},
+                           {"bed_height", pr.bed_height},
+                           {"packing_fraction", pr.packing_fraction},
+                           {"bulk_density", pr.bulk_density}};
+  };
+
   series.append(series_row(sim, runner));
   write_snapshot();
   fill_status();
@@ -104,6 +121,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       const std::int64_t s = sim.step_count();
       const bool stage_changed = runner.stage_index() != last_stage;
       last_stage = runner.stage_index();
+      if (stage_changed && sim.orifice_open()) report_packing();
       // A snapshot step always has its series row too (SPEC.md: a row at least every
       // snapshot interval); the last step has both.
       const bool snap_due = snap_every > 0 && (s % snap_every == 0 || runner.done());
@@ -123,6 +141,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
     st.state = "failed";
     st.error = e.what();
   }
+  report_packing();
   fill_status();
   if (st.state == "finished") st.progress = 1.0;
   publish(true);

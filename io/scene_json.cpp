@@ -353,7 +353,7 @@ constexpr std::string_view kFillKeys[] = {"count", "diameter_min", "diameter_max
 constexpr std::string_view kListEntryKeys[] = {"position", "diameter", "velocity",
                                                "angular_velocity"};
 constexpr std::string_view kStageKeys[] = {"name", "open_orifice", "duration", "until",
-                                           "max_duration"};
+                                           "max_duration", "min_duration"};
 constexpr std::string_view kUntilKeys[] = {"kinetic_energy_below"};
 constexpr std::string_view kOutputKeys[] = {"snapshot_interval", "contacts", "series_interval"};
 constexpr std::string_view kAveragingKeys[] = {
@@ -722,6 +722,16 @@ StageDef read_stage(const json& in, json& out, const std::string& path, std::siz
   if (s.duration && s.max_duration) {
     fail(r.at("max_duration"),
          "only applies with until; a stage with a duration runs exactly that");
+  }
+  if (s.kinetic_energy_below) {
+    s.min_duration = r.number("min_duration", 0.0, kNonNegative);
+    if (*s.min_duration >= *s.max_duration) {
+      fail(r.at("min_duration"), "must be below max_duration (" +
+                                     std::to_string(*s.max_duration) + "), got " +
+                                     std::to_string(*s.min_duration));
+    }
+  } else if (r.has("min_duration")) {
+    fail(r.at("min_duration"), "only applies with until: the time before the condition is checked");
   }
   return s;
 }

@@ -90,6 +90,8 @@ struct StageDef {
   std::optional<double> duration;              // [sqrt(d/g)]
   std::optional<double> kinetic_energy_below;  // per particle [m g d]
   std::optional<double> max_duration;          // [sqrt(d/g)]
+  // With `until`: the condition is not checked before this (a discharge starts at rest) [sqrt(d/g)]
+  std::optional<double> min_duration;
 };
 
 struct OutputDef {

@@ -97,6 +97,9 @@ class Simulation {
 
   // Re-evaluates forces without moving anything (after editing particles by hand in tests).
   void refresh();
+  // One force evaluation at the current positions, as a step does it (contact springs advance
+  // by v_t dt): for timing the contact loops alone.
+  void evaluate_forces() { compute_forces(); }
 
  private:
   void rebuild();

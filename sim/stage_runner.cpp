@@ -57,7 +57,8 @@ void StageRunner::step() {
   };
   bool end = false;
   if (s.kinetic_energy_below) {
-    if (sim_.step_count() >= next_check_step_) {
+    const bool checkable = !s.min_duration || reached(*s.min_duration);
+    if (checkable && sim_.step_count() >= next_check_step_) {
       next_check_step_ =
           sim_.step_count() + std::max<std::int64_t>(1, std::llround(check_interval / sim_.dt()));
       end = sim_.kinetic_energy_per_particle() < *s.kinetic_energy_below;

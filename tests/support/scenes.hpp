@@ -21,7 +21,10 @@ inline Scene empty_scene() {
   s.material.rolling_friction = 0;
   s.particles.kind = SourceKind::List;
   s.particles.physical_state = true;  // tests place exact states
-  s.stages = {StageDef{"run", false, 1.0, std::nullopt, std::nullopt}};
+  StageDef run;
+  run.name = "run";
+  run.duration = 1.0;
+  s.stages = {run};
   return s;
 }
 
