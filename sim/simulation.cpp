@@ -510,6 +510,37 @@ double Simulation::kinetic_energy_per_particle() const {
   return e.kinetic() / static_cast<double>(p_.size());
 }
 
+template <class Fn>
+void Simulation::for_each_pair_contact(Fn&& fn) const {
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    for (std::uint32_t k = list_.start[i]; k < list_.start[i + 1]; ++k) {
+      if (!list_.touching[k]) continue;
+      const std::uint32_t j = list_.j[k];
+      const Vec3 d = p_.x[i] - p_.x[j];
+      const double dist = d.norm();
+      if (dist >= p_.radius[i] + p_.radius[j] || dist == 0) continue;
+      fn(i, std::size_t{j}, k, pair_geometry(i, j, d / dist, dist));
+    }
+  }
+}
+
+template <class Fn>
+void Simulation::for_each_wall_contact(Fn&& fn) const {
+  const std::size_t nw = walls_.size();
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    for (std::size_t w = 0; w < nw; ++w) {
+      const std::size_t s = i * nw + w;
+      if (!wall_touch_[s]) continue;
+      ContactGeometry g{};
+      if (!walls_[w].touch(p_.x[i], p_.radius[i], orifice_open_, g.n, g.delta)) continue;
+      g.r_star = p_.radius[i];
+      g.m_star = p_.mass[i];
+      g.arm_i = p_.radius[i] - 0.5 * g.delta;
+      fn(i, w, s, g);
+    }
+  }
+}
+
 Energies Simulation::energies() const {
   Energies e;
   const Vec3 g = gravity_on_ ? g_ : Vec3::Zero();
@@ -518,28 +549,12 @@ Energies Simulation::energies() const {
     e.rotational += 0.5 / p_.inv_inertia[i] * p_.w[i].squaredNorm();
     e.potential -= p_.mass[i] * g.dot(p_.x[i]);
   }
-  for (std::size_t i = 0; i < p_.size(); ++i) {
-    for (std::uint32_t k = list_.start[i]; k < list_.start[i + 1]; ++k) {
-      if (!list_.touching[k]) continue;
-      const std::uint32_t j = list_.j[k];
-      const Vec3 d = p_.x[i] - p_.x[j];
-      const double dist = d.norm();
-      if (dist >= p_.radius[i] + p_.radius[j] || dist == 0) continue;
-      const ContactGeometry g2 = pair_geometry(i, j, d / dist, dist);
-      e.elastic += contact_energy(pair_params_, g2, list_.history[k], pair_fx_.friction);
-    }
-    for (std::size_t w = 0; w < walls_.size(); ++w) {
-      Vec3 nrm;
-      double delta = 0;
-      if (!walls_[w].touch(p_.x[i], p_.radius[i], orifice_open_, nrm, delta)) continue;
-      ContactGeometry g2{};
-      g2.n = nrm;
-      g2.delta = delta;
-      g2.r_star = p_.radius[i];
-      e.elastic += contact_energy(wall_params_[w], g2, wall_hist_[i * walls_.size() + w],
-                                  wall_fx_[w].friction);
-    }
-  }
+  for_each_pair_contact([&](std::size_t, std::size_t, std::uint32_t k, const ContactGeometry& c) {
+    e.elastic += contact_energy(pair_params_, c, list_.history[k], pair_fx_.friction);
+  });
+  for_each_wall_contact([&](std::size_t, std::size_t w, std::size_t s, const ContactGeometry& c) {
+    e.elastic += contact_energy(wall_params_[w], c, wall_hist_[s], wall_fx_[w].friction);
+  });
   return e;
 }
 
@@ -552,50 +567,33 @@ std::int64_t Simulation::contact_count() const {
 
 std::vector<ContactRecord> Simulation::contacts() const {
   std::vector<ContactRecord> out;
-  const std::size_t nw = walls_.size();
-  for (std::size_t i = 0; i < p_.size(); ++i) {
-    for (std::uint32_t k = list_.start[i]; k < list_.start[i + 1]; ++k) {
-      if (!list_.touching[k]) continue;
-      const std::uint32_t j = list_.j[k];
-      const Vec3 d = p_.x[i] - p_.x[j];
-      const double dist = d.norm();
-      if (dist == 0) continue;
-      const Vec3 n = d / dist;
-      const double delta = p_.radius[i] + p_.radius[j] - dist;
-      const NeighborList::Slot& sl = list_.slot[list_.in_pos[k]];
-      ContactRecord c;
-      c.i = p_.id[i];
-      c.j = p_.id[j];
-      c.force = sl.force;
-      c.normal_force = sl.force.dot(n) * n;
-      c.torque_j = sl.torque_j;
-      // torque_j = -arm_j n x f_t - m_r and torque_i = -arm_i n x f_t + m_r (contact_law.hpp).
-      const Vec3 n_x_ft = n.cross(sl.force - c.normal_force);
-      const double arm_i = p_.radius[i] - 0.5 * delta, arm_j = p_.radius[j] - 0.5 * delta;
-      const Vec3 m_r = -(sl.torque_j + arm_j * n_x_ft);
-      c.torque_i = -arm_i * n_x_ft + m_r;
-      c.point = p_.x[i] - arm_i * n;
-      out.push_back(c);
-    }
-  }
-  for (std::size_t i = 0; i < p_.size(); ++i) {
-    for (std::size_t w = 0; w < nw; ++w) {
-      const std::size_t s = i * nw + w;
-      if (!wall_touch_[s]) continue;
-      Vec3 n;
-      double delta = 0;
-      if (!walls_[w].touch(p_.x[i], p_.radius[i], orifice_open_, n, delta)) continue;
-      ContactRecord c;
-      c.i = p_.id[i];
-      c.j = -1;
-      c.wall = static_cast<int>(w);
-      c.force = wall_force_[s].force;
-      c.normal_force = wall_force_[s].normal * n;
-      c.torque_i = wall_force_[s].torque_i;
-      c.point = p_.x[i] - (p_.radius[i] - 0.5 * delta) * n;
-      out.push_back(c);
-    }
-  }
+  for_each_pair_contact([&](std::size_t i, std::size_t j, std::uint32_t k,
+                            const ContactGeometry& g) {
+    const NeighborList::Slot& sl = list_.slot[list_.in_pos[k]];
+    ContactRecord c;
+    c.i = p_.id[i];
+    c.j = p_.id[j];
+    c.force = sl.force;
+    c.normal_force = sl.force.dot(g.n) * g.n;
+    c.torque_j = sl.torque_j;
+    // torque_j = -arm_j n x f_t - m_r and torque_i = -arm_i n x f_t + m_r (contact_law.hpp).
+    const Vec3 n_x_ft = g.n.cross(sl.force - c.normal_force);
+    const Vec3 m_r = -(sl.torque_j + g.arm_j * n_x_ft);
+    c.torque_i = -g.arm_i * n_x_ft + m_r;
+    c.point = p_.x[i] - g.arm_i * g.n;
+    out.push_back(c);
+  });
+  for_each_wall_contact([&](std::size_t i, std::size_t w, std::size_t s, const ContactGeometry& g) {
+    ContactRecord c;
+    c.i = p_.id[i];
+    c.j = -1;
+    c.wall = static_cast<int>(w);
+    c.force = wall_force_[s].force;
+    c.normal_force = wall_force_[s].normal * g.n;
+    c.torque_i = wall_force_[s].torque_i;
+    c.point = p_.x[i] - g.arm_i * g.n;
+    out.push_back(c);
+  });
   return out;
 }
 

@@ -110,6 +110,13 @@ class Simulation {
   void mark_initial_overlaps();
   [[gnu::always_inline]] ContactGeometry pair_geometry(std::size_t i, std::size_t j, const Vec3& n, double dist) const;
 
+  // Visit every touching contact with its geometry, for outputs: fn(i, j, entry, geometry)
+  // and fn(i, wall, slot, geometry).
+  template <class Fn>
+  void for_each_pair_contact(Fn&& fn) const;
+  template <class Fn>
+  void for_each_wall_contact(Fn&& fn) const;
+
   template <class Fx>
   void pair_kernel();
   template <class Fx>
