@@ -2,7 +2,7 @@
 // averaging thread. Taking a snapshot only reads the simulation: it never changes it.
 #pragma once
 
-#include <Eigen/Core>
+#include "sim/vec.hpp"
 #include <cstdint>
 #include <vector>
 
