@@ -22,5 +22,8 @@ target_link_libraries(hopper_physics_tests PRIVATE hopper_app GTest::gtest GTest
 target_compile_definitions(hopper_physics_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   HOPPER_BINARY="$<TARGET_FILE:hopper>")
 add_dependencies(hopper_physics_tests hopper)
-gtest_discover_tests(hopper_physics_tests PROPERTIES LABELS physics
-  ENVIRONMENT GOMP_SPINCOUNT=10000 DISCOVERY_TIMEOUT 60)
+# One ctest entry for the whole physics binary: its suites share expensive runs (the small
+# hopper is run once for four checks), which per-test processes would repeat.
+add_test(NAME physics COMMAND hopper_physics_tests)
+set_tests_properties(physics PROPERTIES LABELS physics ENVIRONMENT GOMP_SPINCOUNT=10000
+  TIMEOUT 1800)
