@@ -4,7 +4,8 @@ set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 PKGS=(build-essential cmake pkg-config git
       libeigen3-dev libhdf5-dev hdf5-tools nlohmann-json3-dev
-      libgtest-dev libgmock-dev libbenchmark-dev libtbb-dev)
+      libgtest-dev libgmock-dev libbenchmark-dev libtbb-dev
+      python3-h5py)  # the tests check that h5py reads our files
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
