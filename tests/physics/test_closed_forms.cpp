@@ -2,17 +2,16 @@
 // rolling friction, free fall, Newton's third law, and a settled column carried by its walls.
 #include <gtest/gtest.h>
 
-#include <unistd.h>
-
 #include <cmath>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
+#include <string>
+#include <vector>
 
 #include "app/run_job.hpp"
 #include "io/scene_json.hpp"
 #include "sim/sources.hpp"
 #include "tests/support/scenes.hpp"
+#include "tests/support/series_csv.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace hopper::test {
 namespace {
@@ -128,10 +127,8 @@ TEST(ThirdLaw, ContactForcesAndMomentsSumToZero) {
 // A settled column in a closed hopper: the walls carry the whole weight within 0.5%, as
 // series.csv reports it (wall_force_z, the force the particles exert on all walls).
 TEST(SettledColumn, WallsCarryTheWholeWeightInSeriesCsv) {
-  const std::string dir =
-      (std::filesystem::temp_directory_path() / ("hopper_column_" + std::to_string(getpid())))
-          .string();
-  std::filesystem::remove_all(dir);
+  const TempDir temp("hopper_column", TempDir::IfTestFailed);
+  const std::string dir = temp.path().string();
   nlohmann::json j = {
       {"name", "column"},
       {"hopper", {{"diameter", 6.0}, {"orifice_diameter", 2.0}, {"height", 40.0}}},
@@ -147,17 +144,15 @@ TEST(SettledColumn, WallsCarryTheWholeWeightInSeriesCsv) {
   ASSERT_EQ(st.state, "finished");
   ASSERT_LT(st.time, 200.0) << "did not settle";
 
-  std::ifstream in(dir + "/series.csv");
-  std::string header, line, last;
-  std::getline(in, header);
+  const SeriesCsv series = read_series_csv(dir + "/series.csv");
+  const std::string header = series.header_line();
   ASSERT_EQ(header.rfind("time,stage,particles,discharged,kinetic_energy,wall_force_x,"
                          "wall_force_y,wall_force_z", 0),
             0u);
-  while (std::getline(in, line))
-    if (!line.empty()) last = line;
-  std::vector<double> cols;
-  std::stringstream ss(last);
-  for (std::string c; std::getline(ss, c, ',');) cols.push_back(std::stod(c));
+  const std::vector<std::string>* last = nullptr;  // the last line that is not empty
+  for (const auto& row : series.rows)
+    if (!row.empty()) last = &row;
+  const std::vector<double> cols = last ? numbers(*last) : std::vector<double>{};
   ASSERT_GE(cols.size(), 8u);
   // The weight of what is in the hopper: 300 spheres of mass d^3 (density 6/pi).
   Simulation sim(scene.scene, 1);
@@ -166,7 +161,6 @@ TEST(SettledColumn, WallsCarryTheWholeWeightInSeriesCsv) {
   EXPECT_EQ(cols[3], 0.0);  // nothing discharged through the plug
   EXPECT_NEAR(cols[7], -weight, 0.005 * weight);
   EXPECT_LT(std::hypot(cols[5], cols[6]), 0.005 * weight);
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -2,47 +2,28 @@
 // discharge. Checks the discharge rate against Beverloo's law, that the walls carry the settled
 // bed, that nothing leaves through the walls, and that the flow zones of the paper appear.
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
+#include <iostream>
+#include <string>
+#include <vector>
 
 #include "app/run_job.hpp"
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
 #include "sim/vec.hpp"
+#include "tests/support/series_csv.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace hopper::test {
 namespace {
 
-namespace fs = std::filesystem;
-
-struct SeriesTable {
-  std::vector<std::vector<double>> rows;  // columns of series.csv
-};
-
-SeriesTable read_series(const std::string& path) {
-  SeriesTable t;
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::vector<double> row;
-    std::stringstream ss(line);
-    for (std::string c; std::getline(ss, c, ',');) row.push_back(std::stod(c));
-    t.rows.push_back(row);
-  }
-  return t;
-}
-
 class SmallHopper : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = (fs::temp_directory_path() / ("hopper_small_" + std::to_string(getpid()))).string();
-    fs::remove_all(dir_);
+    temp_ = new TempDir("hopper_small");
+    dir_ = temp_->path().string();
     // The bundled scene, run until well past 60% discharged.
     LoadedScene s = load_scene_file(std::string(HOPPER_SOURCE_DIR) + "/scenes/hopper-small.json",
                                     {"stages.2.min_duration=200", "stages.2.max_duration=230",
@@ -54,14 +35,16 @@ class SmallHopper : public ::testing::Test {
     status_ = new RunStatus(run_scene(*scene_, opt));
   }
   static void TearDownTestSuite() {
-    fs::remove_all(dir_);
+    delete temp_;
     delete scene_;
     delete status_;
   }
+  static TempDir* temp_;
   static std::string dir_;
   static LoadedScene* scene_;
   static RunStatus* status_;
 };
+TempDir* SmallHopper::temp_ = nullptr;
 std::string SmallHopper::dir_;
 LoadedScene* SmallHopper::scene_ = nullptr;
 RunStatus* SmallHopper::status_ = nullptr;
@@ -74,12 +57,12 @@ TEST_F(SmallHopper, DischargeRateWithinTwentyPercentOfBeverloo) {
   const auto& packing = status_->extra["packing"];
   const double rho_b = packing["bulk_density"].get<double>();
   ASSERT_GT(rho_b, 0.5);
-  const SeriesTable t = read_series(dir_ + "/series.csv");
+  const std::vector<std::vector<double>> rows = numeric_rows(read_series_csv(dir_ + "/series.csv"));
   const double n0 = 2500;
   // Mean particle mass from the fill's size distribution, uniform in 0.8-1.0: E[d^3].
   const double mean_mass = (1.0 - std::pow(0.8, 4)) / (4 * 0.2);
   std::vector<double> tt, dd;
-  for (const auto& r : t.rows) {
+  for (const auto& r : rows) {
     const double discharged = r[3];
     if (discharged >= 0.1 * n0 && discharged <= 0.6 * n0) {
       tt.push_back(r[0]);
@@ -110,11 +93,11 @@ TEST_F(SmallHopper, DischargeRateWithinTwentyPercentOfBeverloo) {
 // The settled bed: the walls carry its weight (series.csv's wall_force_z at the end of the
 // settle stage) within 1% (the settle stage ends at a small, not zero, kinetic energy).
 TEST_F(SmallHopper, SettledBedIsCarriedByTheWalls) {
-  const SeriesTable t = read_series(dir_ + "/series.csv");
+  const std::vector<std::vector<double>> rows = numeric_rows(read_series_csv(dir_ + "/series.csv"));
   double weight = 0;
   // The last row of the settle stage (stage index 1).
   const std::vector<double>* last_settle = nullptr;
-  for (const auto& r : t.rows)
+  for (const auto& r : rows)
     if (r[1] == 1) last_settle = &r;
   ASSERT_NE(last_settle, nullptr);
   const Snapshot first = read_snapshot(dir_ + "/snapshots.h5", "000000");

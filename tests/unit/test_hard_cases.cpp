@@ -2,23 +2,16 @@
 // a kick", and the peers' traps): vanishing overlaps, directionless springs and spins, the
 // hopper axis, the orifice rim, inserted overlaps, coincident centres, grazing impacts, a far
 // too large time step through the binary, and the energy budget of a long closed-box run.
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cctype>
 #include <cmath>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <limits>
 #include <regex>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -28,9 +21,10 @@
 #include "io/snapshot_h5.hpp"
 #include "sim/contact/contact_law.hpp"
 #include "sim/sources.hpp"
+#include "tests/support/process.hpp"
 #include "tests/support/scenes.hpp"
-
-extern char** environ;
+#include "tests/support/temp_dir.hpp"
+#include "tests/support/text_file.hpp"
 
 namespace hopper::test {
 namespace {
@@ -491,62 +485,10 @@ TEST(HardCasesGrazing, ObliqueImpactOnAPlaneNeverCreatesKineticEnergy) {
 
 // ---- 8: a far too large time step through the binary -----------------------------------------
 
-struct Process {
-  int exit_code = -1;
-  int signal = 0;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// Runs `hopper ARGS...` with stdout and stderr in files under `dir`, and waits for it.
-Process run_hopper(const std::vector<std::string>& args, const fs::path& dir) {
-  std::vector<std::string> argv_s = {HOPPER_BINARY};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (std::string& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  const std::string out = (dir / "stdout.txt").string(), err = (dir / "stderr.txt").string();
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  pid_t pid = 0;
-  Process r;
-  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) {
-    ADD_FAILURE() << "cannot start " << argv[0] << ": " << std::strerror(rc);
-    return r;
-  }
-  int status = 0;
-  waitpid(pid, &status, 0);
-  if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) r.signal = WTERMSIG(status);
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
 class HardCasesBinary : public ::testing::Test {
  protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    dir_ = fs::temp_directory_path() /
-           ("hopper_hard_cases_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    if (!HasFailure()) fs::remove_all(dir_, ec);
-  }
-  fs::path dir_;
+  const TempDir temp_{"hopper_hard_cases", TempDir::IfTestFailed};
+  const fs::path dir_ = temp_.path();
 };
 
 std::string lower(std::string s) {

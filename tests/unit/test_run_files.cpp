@@ -1,6 +1,5 @@
 // status.json, series.csv and atomic JSON files of a run directory.
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <atomic>
 #include <cmath>
@@ -14,34 +13,22 @@
 #include <vector>
 
 #include "io/run_files.hpp"
+#include "tests/support/temp_dir.hpp"
+#include "tests/support/text_file.hpp"
 
 namespace hopper {
 namespace {
 
 namespace fs = std::filesystem;
+using test::slurp;
+using test::split;
 
 class RunFiles : public ::testing::Test {
  protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    dir_ = fs::temp_directory_path() /
-           ("hopper_run_files_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  fs::path dir_;
+  const test::TempDir temp_{"hopper_run_files"};
+  const fs::path dir_ = temp_.path();
 };
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::string message_of(const std::function<void()>& f) {
   try {
@@ -186,14 +173,6 @@ TEST_F(RunFiles, JsonFilesArePrettyAndReplaced) {
   EXPECT_NE(msg.find(path("none.json")), std::string::npos) << msg;
 }
 
-std::vector<std::string> split(const std::string& line) {
-  std::vector<std::string> out;
-  std::stringstream in(line);
-  std::string cell;
-  while (std::getline(in, cell, ',')) out.push_back(cell);
-  return out;
-}
-
 TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
   std::vector<SeriesRow> rows;
   for (int k = 0; k < 5; ++k) {
@@ -235,7 +214,7 @@ TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
                         ",discharge_time,rotational_energy,potential_energy,elastic_energy,"
                         "contacts");
   EXPECT_EQ(header, kSeriesHeader);
-  const std::size_t columns = split(header).size();
+  const std::size_t columns = split(header, ',').size();
   EXPECT_EQ(columns, 13u);
 
   const auto near = [](double want, const std::string& got) {
@@ -245,7 +224,7 @@ TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
   std::string line;
   for (const SeriesRow& r : rows) {
     ASSERT_TRUE(std::getline(text, line));
-    const std::vector<std::string> c = split(line);
+    const std::vector<std::string> c = split(line, ',');
     ASSERT_EQ(c.size(), columns) << line;
     EXPECT_TRUE(near(r.time, c[0])) << c[0];
     EXPECT_EQ(std::strtoll(c[1].c_str(), nullptr, 10), r.stage);

@@ -1,21 +1,15 @@
 // `hopper run` and its run directory, through the binary (SPEC.md "Command line" and "A run
 // directory"): the files and their layout, survival of SIGKILL, output that never changes the
 // simulation, exit codes and messages for invalid scenes, `hopper validate`, and progress lines.
-#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -23,122 +17,33 @@
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
-
-extern char** environ;
+#include "tests/support/process.hpp"
+#include "tests/support/series_csv.hpp"
+#include "tests/support/temp_dir.hpp"
+#include "tests/support/text_file.hpp"
 
 namespace hopper {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using test::column;
+using test::lines_of;
+using test::Process;
+using test::read_series_csv;
+using test::run_hopper;
+using test::SeriesCsv;
+using test::slurp;
+using test::spawn_hopper;
+using test::split;
+using test::TempDir;
+using test::wait_for;
 
 constexpr const char* kSpecHeader =
     "time,stage,particles,discharged,kinetic_energy,wall_force_x,wall_force_y,wall_force_z";
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-std::vector<std::string> split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  std::string field;
-  std::istringstream in(s);
-  while (std::getline(in, field, sep)) out.push_back(field);
-  if (!s.empty() && s.back() == sep) out.push_back("");
-  return out;
-}
-
-// The lines of a text file, without their newlines; `complete` says whether it ends with one.
-std::vector<std::string> lines_of(const std::string& text, bool* complete = nullptr) {
-  std::vector<std::string> lines;
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line)) lines.push_back(line);
-  if (complete) *complete = text.empty() || text.back() == '\n';
-  return lines;
-}
-
-struct Csv {
-  std::vector<std::string> header;
-  std::vector<std::vector<std::string>> rows;
-};
-
-Csv read_csv(const fs::path& p) {
-  Csv c;
-  const std::vector<std::string> lines = lines_of(slurp(p));
-  if (lines.empty()) return c;
-  c.header = split(lines[0], ',');
-  for (std::size_t k = 1; k < lines.size(); ++k) c.rows.push_back(split(lines[k], ','));
-  return c;
-}
-
-std::size_t column(const Csv& c, const std::string& name) {
-  for (std::size_t k = 0; k < c.header.size(); ++k)
-    if (c.header[k] == name) return k;
-  ADD_FAILURE() << "no column " << name;
-  return 0;
-}
-
-// Starts `hopper ARGS...` with stdin from /dev/null and stdout, stderr into files in `dir`.
-pid_t spawn_hopper(const std::vector<std::string>& args, const fs::path& dir) {
-  std::vector<std::string> argv_s = {HOPPER_BINARY};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (std::string& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  const std::string out = (dir / "stdout.txt").string(), err = (dir / "stderr.txt").string();
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) {
-    ADD_FAILURE() << "cannot start " << argv[0] << ": " << std::strerror(rc);
-    return -1;
-  }
-  return pid;
-}
-
-struct Process {
-  int exit_code = -1;
-  int signal = 0;
-  std::string out, err;
-};
-
-Process wait_for(pid_t pid, const fs::path& dir) {
-  Process r;
-  if (pid <= 0) return r;
-  int status = 0;
-  waitpid(pid, &status, 0);
-  if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) r.signal = WTERMSIG(status);
-  r.out = slurp(dir / "stdout.txt");
-  r.err = slurp(dir / "stderr.txt");
-  return r;
-}
-
-Process run_hopper(const std::vector<std::string>& args, const fs::path& dir) {
-  return wait_for(spawn_hopper(args, dir), dir);
-}
-
 class RunOutputs : public ::testing::Test {
  protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    dir_ = fs::temp_directory_path() /
-           ("hopper_run_outputs_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    if (!HasFailure()) fs::remove_all(dir_, ec);
-  }
   fs::path write_scene(const std::string& name, const json& j) {
     const fs::path p = dir_ / (name + ".json");
     std::ofstream(p) << j.dump(2);
@@ -152,7 +57,8 @@ class RunOutputs : public ::testing::Test {
     args.insert(args.end(), extra.begin(), extra.end());
     return run_hopper(args, dir_);
   }
-  fs::path dir_;
+  const TempDir temp_{"hopper_run_outputs", TempDir::IfTestFailed};
+  const fs::path dir_ = temp_.path();
 };
 
 // 60 spheres in a hopper of diameter 6: 0.5 time units with the orifice closed, 0.5 open.
@@ -172,7 +78,7 @@ json tiny_scene() {
 struct Times {
   double first = NAN, last = NAN, largest_gap = 0;
 };
-Times series_times(const Csv& c) {
+Times series_times(const SeriesCsv& c) {
   Times t;
   const std::size_t k = column(c, "time");
   for (std::size_t r = 0; r < c.rows.size(); ++r) {
@@ -209,7 +115,7 @@ TEST_F(RunOutputs, TinyRunWritesEveryFileOfTheRunDirectory) {
   // series.csv: the header SPEC.md fixes, complete rows, one at least every snapshot interval.
   const std::string series = slurp(run_dir / "series.csv");
   ASSERT_EQ(series.rfind(kSpecHeader, 0), 0u) << series.substr(0, 200);
-  const Csv csv = read_csv(run_dir / "series.csv");
+  const SeriesCsv csv = read_series_csv(run_dir / "series.csv");
   ASSERT_GE(csv.rows.size(), 6u);
   for (const auto& row : csv.rows) EXPECT_EQ(row.size(), csv.header.size());
   const Times t = series_times(csv);
@@ -253,7 +159,7 @@ TEST_F(RunOutputs, SeriesHasARowAtLeastEverySnapshotIntervalWhenSnapshotsAreDens
   scene["output"]["series_interval"] = 0.1;
   const Process p = run(write_scene("dense", scene), "run");
   ASSERT_EQ(p.exit_code, 0) << p.err;
-  const Times t = series_times(read_csv(dir_ / "run" / "series.csv"));
+  const Times t = series_times(read_series_csv(dir_ / "run" / "series.csv"));
   EXPECT_LE(t.largest_gap, 0.05 + 1e-9);
 }
 
@@ -342,8 +248,8 @@ TEST_F(RunOutputs, WritingOutputDoesNotChangeTheSimulation) {
   EXPECT_FALSE(fs::exists(dir_ / "quiet" / "snapshots.h5")) << "snapshot_interval 0: none";
   EXPECT_GE(list_snapshots((dir_ / "busy" / "snapshots.h5").string()).size(), 20u);
 
-  const Csv a = read_csv(dir_ / "quiet" / "series.csv");
-  const Csv b = read_csv(dir_ / "busy" / "series.csv");
+  const SeriesCsv a = read_series_csv(dir_ / "quiet" / "series.csv");
+  const SeriesCsv b = read_series_csv(dir_ / "busy" / "series.csv");
   ASSERT_EQ(a.rows.size(), b.rows.size());
   ASSERT_GE(a.rows.size(), 40u);
   std::vector<std::pair<std::size_t, std::size_t>> common;

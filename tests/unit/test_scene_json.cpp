@@ -1,6 +1,5 @@
 // Scene JSON: types, ranges, defaults, the hopper shorthand, particle sources, effects, --set.
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -12,6 +11,7 @@
 
 #include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace hopper {
 namespace {
@@ -64,22 +64,14 @@ void expect_refused(const json& j, const std::string& key_path, const std::strin
 // A fresh directory under the system temp directory, removed afterwards.
 class SceneFiles : public ::testing::Test {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("hopper_scene_json_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   std::string write(const std::string& name, const std::string& text) const {
     const fs::path p = dir_ / name;
     std::ofstream(p) << text;
     return p.string();
   }
 
-  fs::path dir_;
+  const test::TempDir temp_{"hopper_scene_json"};
+  const fs::path dir_ = temp_.path();
 };
 
 // ---------------------------------------------------------------------------------------------

@@ -20,6 +20,7 @@
 #include <thread>
 
 #include "io/snapshot_h5.hpp"
+#include "tests/support/temp_dir.hpp"
 
 namespace hopper {
 namespace {
@@ -28,19 +29,9 @@ namespace fs = std::filesystem;
 
 class SnapshotH5 : public ::testing::Test {
  protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    dir_ = fs::temp_directory_path() /
-           ("hopper_snapshot_h5_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::create_directories(dir_);
-    path_ = (dir_ / "snapshots.h5").string();
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path dir_;
-  std::string path_;
+  const test::TempDir temp_{"hopper_snapshot_h5"};
+  const fs::path dir_ = temp_.path();
+  const std::string path_ = (dir_ / "snapshots.h5").string();
 };
 
 // Deterministic content from `seed`, with values that do not round-trip unless every bit is

@@ -1,0 +1,70 @@
+// The hopper binary run as a child process: stdin from /dev/null, stdout and stderr into files.
+#pragma once
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <spawn.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "tests/support/text_file.hpp"
+
+extern char** environ;
+
+namespace hopper::test {
+
+struct Process {
+  int exit_code = -1;  // -1 unless it exited
+  int signal = 0;      // the signal that ended it, if one did
+  std::string out, err;
+};
+
+// Starts `hopper ARGS...` (HOPPER_BINARY) with stdout and stderr into DIR/stdout.txt and
+// DIR/stderr.txt. Returns its pid, or -1 (and a test failure) when it cannot be started.
+inline pid_t spawn_hopper(const std::vector<std::string>& args, const std::filesystem::path& dir) {
+  std::vector<std::string> argv_s = {HOPPER_BINARY};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const std::string out = (dir / "stdout.txt").string(), err = (dir / "stderr.txt").string();
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) {
+    ADD_FAILURE() << "cannot start " << argv[0] << ": " << std::strerror(rc);
+    return -1;
+  }
+  return pid;
+}
+
+// Waits for a process spawn_hopper started with the same DIR and reads what it wrote. A pid of
+// -1 (it never started) gives exit code -1 and no output.
+inline Process wait_for(pid_t pid, const std::filesystem::path& dir) {
+  Process r;
+  if (pid <= 0) return r;
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) r.signal = WTERMSIG(status);
+  r.out = slurp(dir / "stdout.txt");
+  r.err = slurp(dir / "stderr.txt");
+  return r;
+}
+
+// Runs `hopper ARGS...` to its end: exit code (or signal), stdout and stderr.
+inline Process run_hopper(const std::vector<std::string>& args, const std::filesystem::path& dir) {
+  return wait_for(spawn_hopper(args, dir), dir);
+}
+
+}  // namespace hopper::test
