@@ -53,7 +53,7 @@ file(GLOB_RECURSE IO_SOURCES CONFIGURE_DEPENDS io/*.cpp)
 add_library(hopper_io STATIC ${IO_SOURCES})
 hopper_target(hopper_io)
 target_include_directories(hopper_io SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
-target_link_libraries(hopper_io PUBLIC hopper_sim nlohmann_json::nlohmann_json ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+target_link_libraries(hopper_io PUBLIC hopper_analysis nlohmann_json::nlohmann_json ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 
 # app/: the command line (run, validate, bench).
 file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)

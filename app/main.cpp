@@ -28,6 +28,7 @@ const char* kUsage =
     "  hopper validate SCENE.json [--set KEY.PATH=VALUE]...\n"
     "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
+    "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
     "exit codes: 0 done, 2 invalid scene or usage, 3 numerical failure\n";
 
 std::atomic<bool> g_stop{false};
@@ -74,8 +75,13 @@ int cmd_run(const hopper::Args& a) {
   opt.threads = static_cast<int>(a.get_int("threads", 0));
   opt.stop = &g_stop;
   hopper::ProgressReporter progress;
-  bool packing_shown = false;
+  bool packing_shown = false, waiting_shown = false;
   opt.on_status = [&](const hopper::RunStatus& st) {
+    if (!waiting_shown && st.extra.contains("averaging") &&
+        st.extra["averaging"].value("waiting", false)) {
+      waiting_shown = true;
+      progress.note("the simulation waits for the averaging thread (its queue is full)");
+    }
     progress.update(st.progress, st.stage, st.time, st.particles, st.discharged,
                     st.particle_steps_per_s);
     if (!packing_shown && st.extra.contains("packing")) {
@@ -93,12 +99,45 @@ int cmd_run(const hopper::Args& a) {
   progress.finish();
   if (st.state == "failed") {
     std::cerr << "hopper run: " << st.error << "\n";
-    return hopper::kRunNumericalFailure;
+    // A failure of the averaging thread (e.g. fields.h5 not writable) is not numerical.
+    return st.error.rfind("averaging failed", 0) == 0 ? 1 : hopper::kRunNumericalFailure;
   }
   std::cerr << "hopper run: " << st.state << " at t=" << st.time << ", " << st.particles
             << " particles, " << st.discharged << " discharged; output in " << opt.out_dir
             << "\n";
+  if (st.extra.contains("averaging")) {
+    const auto& av = st.extra["averaging"];
+    std::cerr << "hopper run: fields.h5: " << av.value("frames_written", 0) << " of "
+              << av.value("frames_requested", 0) << " frames";
+    if (av.value("wait_seconds", 0.0) > 0) {
+      std::cerr << " (the simulation waited " << av.value("wait_seconds", 0.0)
+                << " s for the averaging)";
+    }
+    std::cerr << "\n";
+  }
   return st.state == "finished" ? 0 : 1;
+}
+
+// Replays the averaging of a finished run over its stored snapshots into DIR/fields.h5.
+int cmd_average(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("average takes one RUN_DIR");
+  hopper::AverageOptions opt;
+  opt.run_dir = a.positional[0];
+  opt.out_dir = a.get("out", "");
+  opt.sets = a.sets;
+  opt.stop = &g_stop;
+  opt.note = [](const std::string& line) { std::cerr << "hopper average: " << line << "\n"; };
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  const hopper::AverageResult r = hopper::average_run(opt);
+  std::cerr << "hopper average: " << (r.stopped ? "stopped; " : "") << r.frames_written << " frame"
+            << (r.frames_written == 1 ? "" : "s") << " written";
+  if (r.frames_incomplete > 0) std::cerr << " (" << r.frames_incomplete << " incomplete)";
+  if (r.frames_skipped > 0) {
+    std::cerr << ", " << r.frames_skipped << " skipped (no stored snapshot in their window)";
+  }
+  std::cerr << " from " << r.snapshots_used << " snapshots to " << r.fields_path << "\n";
+  return r.stopped ? 1 : 0;
 }
 
 int cmd_bench(const hopper::Args& a) {
@@ -137,6 +176,7 @@ int main(int argc, char** argv) {
     if (a.command == "run") return cmd_run(a);
     if (a.command == "validate") return cmd_validate(a);
     if (a.command == "bench") return cmd_bench(a);
+    if (a.command == "average") return cmd_average(a);
     if (a.command == "help" || a.command == "--help" || a.command == "-h" || a.has("help")) {
       std::cout << kUsage;
       return 0;

@@ -4,11 +4,16 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 
+#include "analysis/averager.hpp"
 #include "analysis/packing.hpp"
+#include "io/averaging_json.hpp"
+#include "io/fields_h5.hpp"
 #include "io/snapshot_h5.hpp"
 #include "sim/simulation.hpp"
 #include "sim/stage_runner.hpp"
@@ -36,6 +41,64 @@ SeriesRow series_row(const Simulation& sim, const StageRunner& runner) {
   return r;
 }
 
+// The averaging section of a resolved scene ({} when it has none).
+const nlohmann::json& averaging_json(const nlohmann::json& resolved) {
+  static const nlohmann::json empty = nlohmann::json::object();
+  const auto it = resolved.find("averaging");
+  return it == resolved.end() ? empty : *it;
+}
+
+// An Averager writing into DIR/fields.h5: the file is created here, before the first sample.
+std::unique_ptr<Averager> make_averager(const std::string& dir, const AveragingSettings& settings,
+                                        std::vector<double> times, double density,
+                                        AveragerOptions base) {
+  auto writer = std::make_shared<FieldsWriter>(
+      (std::filesystem::path(dir) / "fields.h5").string(), settings.grid.r(), settings.grid.z(),
+      FieldsFileAttributes{kernel_name(settings.kernel), settings.spatial_width,
+                           settings.temporal_width, settings.sample_interval,
+                           settings.azimuthal_samples, settings.symmetric_two_point,
+                           settings.grid.spacing});
+  FrameAttributes attributes;
+  attributes.kernel = kernel_name(settings.kernel);
+  attributes.spatial_width = settings.spatial_width;
+  attributes.temporal_width = settings.temporal_width;
+  attributes.sample_interval = settings.sample_interval;
+  base.settings = settings;
+  base.times = std::move(times);
+  base.density = density;
+  auto forward = std::move(base.on_frame);
+  // Runs in the averager thread, which alone uses the writer.
+  base.on_frame = [writer, attributes, forward](const AveragedFrame& f) mutable {
+    attributes.requested_time = f.requested_time;
+    attributes.samples = f.samples;
+    attributes.complete = f.complete;
+    writer->append(f.fields, attributes);
+    if (forward) forward(f);
+  };
+  return std::make_unique<Averager>(std::move(base));
+}
+
+nlohmann::json averaging_status(const AveragerStatus& a) {
+  return {{"waiting", a.waiting},
+          {"frames_requested", a.frames_requested},
+          {"frames_written", a.frames_written},
+          {"frames_skipped", a.frames_skipped},
+          {"queued", a.queued},
+          {"held", a.held},
+          {"samples", a.samples},
+          {"wait_seconds", a.wait_seconds},
+          {"done", a.done}};
+}
+
+// Whether the scene's discharge clock restarts when a later stage opens the orifice: then
+// averaging.times count from that opening, and nothing before it is sampled.
+bool opens_later(const Scene& scene) {
+  for (std::size_t k = 0; k < scene.stages.size(); ++k) {
+    if (scene.stages[k].open_orifice) return k > 0;
+  }
+  return false;
+}
+
 }  // namespace
 
 RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
@@ -61,6 +124,28 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
     snaps.emplace((fs::path(opt.out_dir) / "snapshots.h5").string());
   }
   const double dt = scene.time_step;
+
+  // The averaging thread, when averaging.times asks for frames. Samples are taken at the step
+  // nearest each grid time (half a step either side), during the discharge only.
+  std::unique_ptr<Averager> averager;
+  std::optional<SampleClock> sample_clock;
+  const double half_step = 0.5 * dt * (1 + 1e-6);
+  const bool sample_after_opening = opens_later(scene);
+  {
+    const nlohmann::json& aj = averaging_json(loaded.resolved);
+    std::vector<double> times = averaging_times(aj);
+    if (!times.empty()) {
+      AveragerOptions ao;
+      ao.queue_capacity = opt.averaging_queue;
+      ao.match_tolerance = half_step;
+      ao.before_sample = opt.averaging_hook;
+      ao.stop = opt.stop;
+      averager = make_averager(opt.out_dir, averaging_from_json(aj), std::move(times),
+                               scene.material.density, std::move(ao));
+      sample_clock.emplace(averager->plan());
+    }
+  }
+
   const auto every = [&](double interval) {
     return std::max<std::int64_t>(1, std::llround(interval / dt));
   };
@@ -85,9 +170,33 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       st.particle_steps_per_s = static_cast<double>(sim.step_count() - steps_at_start) *
                                 static_cast<double>(sim.particles().size()) / st.wall_seconds;
     }
+    if (averager) st.extra["averaging"] = averaging_status(averager->status());
   };
-  auto write_snapshot = [&] {
-    if (snaps) snaps->append(sim.snapshot(scene.output.contacts));
+  // While the averager's queue is full (or at the end, while it finishes), status.json keeps
+  // being written from here: "averaging.waiting" says the simulation waits.
+  const auto publish_while_waiting = [&] {
+    fill_status();
+    publish(true);
+  };
+  // The snapshot of this step for snapshots.h5 and for the averager: one copy when both want
+  // it and it carries what both need.
+  auto output_step = [&](bool snap_due) {
+    const bool sample_due = sample_clock && (!sample_after_opening || sim.orifice_open()) &&
+                            sample_clock->due(sim.discharge_time(), half_step);
+    std::shared_ptr<const Snapshot> written;
+    if (snap_due && snaps) {
+      written = std::make_shared<const Snapshot>(sim.snapshot(scene.output.contacts));
+      snaps->append(*written);
+    }
+    if (!sample_due) return;
+    const bool contacts = averager->needs_contacts();
+    std::shared_ptr<const Snapshot> sample =
+        written && (written->has_contacts || !contacts)
+            ? written
+            : std::make_shared<const Snapshot>(sim.snapshot(contacts));
+    const double waited_before = averager->status().wait_seconds;
+    averager->push(std::move(sample), publish_while_waiting, opt.status_period);
+    if (averager->status().wait_seconds > waited_before) publish_while_waiting();
   };
 
   // The settled bed, measured when the orifice opens (or at the end of a run that never opens
@@ -107,11 +216,11 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   };
 
   series.append(series_row(sim, runner));
-  write_snapshot();
-  fill_status();
-  publish(true);
   std::size_t last_stage = runner.stage_index();
   try {
+    output_step(true);
+    fill_status();
+    publish(true);
     while (!runner.done()) {
       if (opt.stop && opt.stop->load(std::memory_order_relaxed)) {
         st.state = "stopped";
@@ -128,7 +237,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       if (s % series_every == 0 || snap_due || stage_changed || runner.done()) {
         series.append(series_row(sim, runner));
       }
-      if (snap_due) write_snapshot();
+      output_step(snap_due);
       const auto now = clock::now();
       if (std::chrono::duration<double>(now - last_status).count() >= opt.status_period) {
         last_status = now;
@@ -136,16 +245,144 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
         publish(true);
       }
     }
-    if (st.state == "running") st.state = "finished";
   } catch (const NumericalFailure& e) {
     st.state = "failed";
     st.error = e.what();
+  } catch (const AveragingError& e) {
+    st.state = "failed";
+    st.error = e.what();
   }
+  // The averager computes the windows still open (cut by the end of the run) unless the run
+  // was stopped; status.json goes on saying how far it is.
+  if (averager) {
+    try {
+      if (st.state == "stopped") {
+        averager->stop();
+      } else {
+        averager->finish(publish_while_waiting, opt.status_period);
+        if (st.state == "running" && opt.stop && opt.stop->load()) st.state = "stopped";
+      }
+    } catch (const AveragingError& e) {
+      st.state = "failed";
+      if (st.error.empty()) st.error = e.what();
+    }
+  }
+  if (st.state == "running") st.state = "finished";
   report_packing();
   fill_status();
   if (st.state == "finished") st.progress = 1.0;
   publish(true);
   return st;
+}
+
+AverageResult average_run(const AverageOptions& opt) {
+  namespace fs = std::filesystem;
+  const fs::path run_dir(opt.run_dir);
+  const std::string out_dir = opt.out_dir.empty() ? opt.run_dir : opt.out_dir;
+  if (!fs::is_directory(run_dir)) {
+    throw std::runtime_error(opt.run_dir + ": not a run directory (no such directory)");
+  }
+  const fs::path scene_path = run_dir / "scene.json";
+  if (!fs::exists(scene_path)) {
+    throw std::runtime_error(opt.run_dir + ": not a run directory (no scene.json)");
+  }
+  nlohmann::json j = read_json_file(scene_path.string());
+  for (const std::string& assignment : opt.sets) {
+    const std::string key = assignment.substr(0, assignment.find('='));
+    if (key.rfind("averaging.", 0) != 0) {
+      throw SceneError(key,
+                       "hopper average changes only averaging.* keys (the simulation is "
+                       "not run again)");
+    }
+    apply_set(j, assignment);
+  }
+  // Validated as a whole scene, so that an error names the key as `hopper run` would.
+  const LoadedScene loaded = parse_scene(j, opt.run_dir);
+  const nlohmann::json& aj = averaging_json(loaded.resolved);
+  const AveragingSettings settings = averaging_from_json(aj);
+  std::vector<double> times = averaging_times(aj);
+  if (times.empty()) {
+    throw SceneError("averaging.times",
+                     "is empty: nothing to average (e.g. --set averaging.times=[10,20])");
+  }
+
+  const std::string snaps_path = (run_dir / "snapshots.h5").string();
+  if (!fs::exists(snaps_path)) {
+    throw std::runtime_error(
+        snaps_path +
+        ": no such file (the run stored no snapshots: output.snapshot_interval "
+        "was 0)");
+  }
+  // The snapshots of the discharge: after the orifice opened, when a later stage opens it
+  // (before that the discharge clock is the time since the start, which averaging.times do
+  // not mean).
+  std::vector<SnapshotInfo> infos = list_snapshots(snaps_path);
+  if (opens_later(loaded.scene)) {
+    std::erase_if(infos, [](const SnapshotInfo& i) { return i.discharge_time == i.time; });
+  }
+  const SamplePlan plan(times, settings);
+  std::vector<double> dtimes;
+  for (const SnapshotInfo& i : infos) dtimes.push_back(i.discharge_time);
+  const std::vector<std::size_t> picked = select_stored_samples(plan, dtimes);
+
+  const bool contacts =
+      settings.fields.stress || settings.fields.couple_stress || settings.fields.spin_supply;
+  std::shared_ptr<const Snapshot> first;
+  if (!picked.empty()) {
+    first = std::make_shared<const Snapshot>(read_snapshot(snaps_path, infos[picked[0]].key));
+    if (contacts && !first->has_contacts) {
+      throw std::runtime_error(
+          snaps_path +
+          ": the snapshots have no contacts (the run had output.contacts false), and stress, "
+          "couple_stress and spin_supply need them: run again with output.contacts true, or "
+          "average only the other fields, e.g. --set "
+          "'averaging.fields=[\"density\",\"velocity\",\"angular_velocity\"]'");
+    }
+  }
+
+  fs::create_directories(out_dir);
+  AverageResult result;
+  result.fields_path = (fs::path(out_dir) / "fields.h5").string();
+  AveragerOptions ao;
+  ao.queue_capacity = 2;
+  ao.before_sample = opt.averaging_hook;
+  ao.stop = opt.stop;
+  ao.on_frame = [&opt](const AveragedFrame& f) {
+    if (!opt.note) return;
+    char line[160];
+    std::snprintf(line, sizeof line, "frame at discharge time %g: %d snapshot%s%s",
+                  f.requested_time, f.samples, f.samples == 1 ? "" : "s",
+                  f.complete ? "" : " (window incomplete)");
+    opt.note(line);
+  };
+  std::unique_ptr<Averager> averager =
+      make_averager(out_dir, settings, times, loaded.scene.material.density, std::move(ao));
+  for (std::size_t k = 0; k < picked.size(); ++k) {
+    if (opt.stop && opt.stop->load()) break;
+    std::shared_ptr<const Snapshot> s =
+        k == 0 ? std::move(first)
+               : std::make_shared<const Snapshot>(read_snapshot(snaps_path, infos[picked[k]].key));
+    if (contacts && !s->has_contacts) {
+      throw std::runtime_error(snaps_path + ": snapshot " + infos[picked[k]].key +
+                               " has no contacts");
+    }
+    if (!averager->push(std::move(s))) break;
+    ++result.snapshots_used;
+  }
+  result.stopped = opt.stop && opt.stop->load();
+  if (result.stopped) {
+    averager->stop();
+  } else {
+    averager->finish();
+    result.stopped = opt.stop && opt.stop->load();
+  }
+  const AveragerStatus st = averager->status();
+  result.frames_written = st.frames_written;
+  result.frames_skipped = st.frames_skipped;
+  for (const FieldFrameInfo& f : list_field_frames(result.fields_path)) {
+    if (!f.complete) ++result.frames_incomplete;
+  }
+  return result;
 }
 
 }  // namespace hopper

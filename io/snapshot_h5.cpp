@@ -38,11 +38,20 @@
 #include <cstdlib>
 #include <filesystem>
 #include <stdexcept>
-#include <thread>
 #include <utility>
+
+#include "io/h5_util.hpp"
 
 namespace hopper {
 namespace {
+
+using h5::describe;
+using h5::error_stack;
+using h5::fail;
+using h5::key_of;
+using h5::open_file;
+using h5::valid_key;
+using h5::write_attribute;
 
 static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double),
               "Eigen::Vector3d must be three packed doubles: arrays of it are written directly");
@@ -53,80 +62,8 @@ constexpr hsize_t kChunkRows = 65536;      // most rows per chunk (512 KiB of in
 constexpr bool kCompressFloats = false;
 // Links that /snapshots's object header is sized for at creation (40 bytes each).
 constexpr unsigned kPreallocatedSnapshots = 4096;
-constexpr unsigned kMaxCompactLinks = 65535;          // the format's limit; dense storage above
-constexpr auto kBusyWait = std::chrono::seconds(10);  // longest wait for another's lock
-
-[[noreturn]] void fail(const std::string& path, const std::string& what) {
-  throw std::runtime_error(path + ": " + what);
-}
-
-// The innermost few descriptions on this thread's HDF5 error stack, innermost first. Must be
-// called right after the failing call: the next HDF5 call (a destructor closing an object
-// included) clears the stack.
-std::string error_stack() {
-  struct Acc {
-    std::string text;
-    int count = 0;
-  } acc;
-  H5Ewalk2(
-      H5E_DEFAULT, H5E_WALK_UPWARD,
-      [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
-        auto& a = *static_cast<Acc*>(data);
-        if (a.count < 3 && e->desc != nullptr && *e->desc != '\0') {
-          if (!a.text.empty()) a.text += "; ";
-          a.text += e->desc;
-          ++a.count;
-        }
-        return 0;
-      },
-      &acc);
-  return acc.text;
-}
-
-std::string describe(const H5::Exception& e) {
-  std::string msg = e.getFuncName();
-  if (!msg.empty()) msg += ": ";
-  return msg + e.getDetailMsg();
-}
-
-// HDF5 prints every error to stderr by default; errors are reported by exception here. The
-// setting belongs to the calling thread's error stack (the library is built thread-safe), so
-// each entry point sets it.
-void quiet_hdf5() { H5::Exception::dontPrint(); }
-
-// Opens an existing file, waiting up to kBusyWait while another open of it (in this process or
-// another) holds a conflicting lock.
-H5::H5File open_file(const std::string& path, unsigned flags) {
-  const char* purpose = flags == H5F_ACC_RDONLY ? "reading" : "writing";
-  if (!std::filesystem::exists(path))
-    fail(path, std::string("cannot open for ") + purpose + ": no such file");
-  const auto deadline = std::chrono::steady_clock::now() + kBusyWait;
-  auto pause = std::chrono::milliseconds(1);
-  for (;;) {
-    try {
-      return H5::H5File(path, flags);
-    } catch (const H5::Exception& e) {
-      const std::string stack = error_stack();
-      // Not just "lock": "superblock" contains it.
-      const bool busy = stack.find("unable to lock") != std::string::npos ||
-                        stack.find("already open") != std::string::npos;
-      if (!busy || std::chrono::steady_clock::now() > deadline) {
-        fail(path, std::string("cannot open for ") + purpose + ": " +
-                       (stack.empty() ? describe(e) : stack));
-      }
-    }
-    std::this_thread::sleep_for(pause);
-    pause = std::min(pause * 2, std::chrono::milliseconds(50));
-  }
-}
 
 // ---- writing -------------------------------------------------------------------------------
-
-void write_attribute(H5::Group& g, const char* name, const H5::PredType& file_type,
-                     const H5::PredType& mem_type, const void* value) {
-  H5::Attribute a = g.createAttribute(name, file_type, H5::DataSpace(H5S_SCALAR));
-  a.write(mem_type, value);
-}
 
 // `rows` x `cols` values at `data` (cols 1: a 1-d dataset of `rows`).
 void write_dataset(H5::Group& g, const char* name, const H5::PredType& file_type,
@@ -180,12 +117,6 @@ void write_contacts(H5::Group& parent, const std::vector<ContactRecord>& contact
   column("point", &ContactRecord::point);
 }
 
-std::string key_of(int index) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "%06d", index);
-  return buf;
-}
-
 // ---- reading -------------------------------------------------------------------------------
 
 // Where a read is: for messages.
@@ -220,10 +151,7 @@ void read_dataset(const H5::Group& g, const Place& at, const char* name,
 }
 
 double read_double_attribute(const H5::Group& g, const Place& at, const char* name) {
-  if (!g.attrExists(name)) fail(at.path, at.object + " has no attribute " + name);
-  double v = 0;
-  g.openAttribute(name).read(H5::PredType::NATIVE_DOUBLE, &v);
-  return v;
+  return h5::read_double_attribute(g, at.path, at.object, name);
 }
 
 // Rows of dataset `name` in `g`; throws H5::Exception when it cannot be opened.
@@ -269,27 +197,12 @@ struct Keys {
   std::string incomplete;             // the last key, when its snapshot is not complete
 };
 
-// Snapshot keys in the file, in order of writing. Keys are zero-padded counts, so that is name
-// order, except that a count past 999999 has more digits: order by length first. A last
-// snapshot left incomplete by a killed writer is set apart.
+// Snapshot keys in the file, in order of writing (h5::sorted_keys). A last snapshot left
+// incomplete by a killed writer is set apart.
 Keys snapshot_keys(const H5::H5File& file, const std::string& path) {
   if (!file.nameExists("snapshots")) fail(path, "not a snapshots file: no /snapshots group");
-  H5::Group snaps = file.openGroup("snapshots");
   Keys keys;
-  // One pass over the links: getObjnameByIdx would build the sorted table of all links anew
-  // for each index.
-  const herr_t status = H5Literate(
-      snaps.getId(), H5_INDEX_NAME, H5_ITER_INC, nullptr,
-      [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-        static_cast<std::vector<std::string>*>(data)->emplace_back(name);
-        return 0;
-      },
-      &keys.complete);
-  if (status < 0) fail(path, "cannot list /snapshots: " + error_stack());
-  std::sort(keys.complete.begin(), keys.complete.end(),
-            [](const std::string& a, const std::string& b) {
-              return a.size() != b.size() ? a.size() < b.size() : a < b;
-            });
+  keys.complete = h5::sorted_keys(file.openGroup("snapshots"), path, "/snapshots");
   if (!keys.complete.empty() && !complete(file, keys.complete.back())) {
     keys.incomplete = std::move(keys.complete.back());
     keys.complete.pop_back();
@@ -352,25 +265,14 @@ Snapshot read_snapshot_from(const H5::H5File& file, const std::string& path,
   return s;
 }
 
-bool valid_key(const std::string& key) {
-  return !key.empty() && key.find('/') == std::string::npos && key != "." && key != "..";
-}
-
 }  // namespace
 
 SnapshotWriter::SnapshotWriter(std::string path) : path_(std::move(path)) {
-  quiet_hdf5();
+  h5::quiet();
   try {
     H5::H5File file(path_, H5F_ACC_TRUNC);
     // /snapshots as a compact group in one preallocated object header (see the top).
-    const hid_t gcpl = H5Pcreate(H5P_GROUP_CREATE);
-    H5Pset_link_creation_order(gcpl, H5P_CRT_ORDER_TRACKED);  // selects the compact format
-    H5Pset_link_phase_change(gcpl, kMaxCompactLinks, kMaxCompactLinks);
-    H5Pset_est_link_info(gcpl, kPreallocatedSnapshots, 6);
-    const hid_t g = H5Gcreate2(file.getId(), "snapshots", H5P_DEFAULT, gcpl, H5P_DEFAULT);
-    H5Pclose(gcpl);
-    if (g < 0) fail(path_, "cannot create /snapshots: " + error_stack());
-    H5Gclose(g);
+    h5::create_compact_group(file, path_, "snapshots", kPreallocatedSnapshots);
     file.close();
   } catch (const H5::Exception& e) {
     fail(path_, "cannot create the file: " + describe(e));
@@ -378,7 +280,7 @@ SnapshotWriter::SnapshotWriter(std::string path) : path_(std::move(path)) {
 }
 
 void SnapshotWriter::append(const Snapshot& s) {
-  quiet_hdf5();
+  h5::quiet();
   const std::size_t n = s.id.size();
   if (s.radius.size() != n || s.position.size() != n || s.velocity.size() != n ||
       s.angular_velocity.size() != n) {
@@ -424,7 +326,7 @@ void SnapshotWriter::append(const Snapshot& s) {
 }
 
 std::vector<SnapshotInfo> list_snapshots(const std::string& path) {
-  quiet_hdf5();
+  h5::quiet();
   H5::H5File file = open_file(path, H5F_ACC_RDONLY);
   try {
     std::vector<SnapshotInfo> out;
@@ -444,7 +346,7 @@ std::vector<SnapshotInfo> list_snapshots(const std::string& path) {
 }
 
 Snapshot read_snapshot(const std::string& path, const std::string& key) {
-  quiet_hdf5();
+  h5::quiet();
   H5::H5File file = open_file(path, H5F_ACC_RDONLY);
   try {
     const Keys keys = snapshot_keys(file, path);
@@ -460,7 +362,7 @@ Snapshot read_snapshot(const std::string& path, const std::string& key) {
 
 std::vector<ParticleInit> read_particles_from_snapshot(const std::string& path,
                                                        const std::string& which) {
-  quiet_hdf5();
+  h5::quiet();
   const std::vector<SnapshotInfo> infos = list_snapshots(path);
   if (infos.empty()) fail(path, "no snapshots in the file (wanted \"" + which + "\")");
   std::string key;

@@ -1,0 +1,201 @@
+// The averaging thread: turns the snapshots a run hands over into the frames of fields.h5
+// (SPEC.md `averaging`), while the simulation goes on.
+//
+// The samples. For each requested discharge time T (averaging.times) the time integral of
+// eq. 9 is a sum over the samples at T + k dt_s, |k| <= K, with dt_s = sample_interval and
+// K = floor(h / dt_s), h the temporal kernel's support (L_t for sb, lucy and heaviside, 3 L_t for
+// gaussian; with L_t = 0 only k = 0). Each window has its own grid, centred on T, so that its
+// weights are symmetric and T itself is a sample; windows whose grids coincide share samples.
+// The SamplePlan holds these grids; the simulation thread asks a SampleClock at each step
+// whether a grid time has come (the step nearest it), and the replay of a finished run picks the
+// stored snapshot nearest each grid time (select_stored_samples).
+//
+// The thread. Samples arrive through a bounded queue (Averager::push blocks while it is full: a
+// sample is never dropped, the simulation waits). The averager keeps only the samples a pending
+// window contains. Windows are completed in order of T: when a sample at or past the last grid
+// time of the next window arrives, that frame is computed (compute_frame with temporal_weights
+// of the samples' actual times) and handed to `on_frame` (which writes it), and the samples no
+// later window contains are dropped. One sample per grid time is kept (the nearest), so the
+// averager holds at most the 2K + 1 of the window being filled (more only where windows overlap
+// with misaligned grids), plus the queue: memory does not grow with the length of the run. At
+// the end (finish) the windows still open are computed from what they have, with renormalised
+// weights, and flagged incomplete; a window with no sample at all is skipped. A frame is
+// complete when every grid time of its window had a sample: a window reaching before the start
+// of the discharge (T < h) or past the end of the run is not.
+//
+// The discharge clock. Samples carry their discharge time, which restarts at 0 when a stage
+// opens the orifice: a run that opens it after its first stage samples only from then on
+// (app/run_job.cpp), as averaging.times mean times since the opening.
+//
+// Threads. push, finish, stop and status are called from one thread (the simulation's);
+// on_frame and before_sample run in the averager thread. No global state.
+#pragma once
+
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <exception>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "analysis/fields.hpp"
+#include "sim/snapshot.hpp"
+
+namespace hopper {
+
+// The sample grids of the requested frames.
+class SamplePlan {
+ public:
+  // `times` in any order; sorted and duplicates removed here. Throws std::invalid_argument for a
+  // negative or non-finite time.
+  SamplePlan(std::vector<double> times, const AveragingSettings& s);
+
+  const std::vector<double>& frame_times() const { return times_; }
+  std::size_t frames() const { return times_.size(); }
+  double interval() const { return interval_; }      // dt_s [sqrt(d/g)]
+  double half_width() const { return half_width_; }  // h [sqrt(d/g)]
+  int half_count() const { return half_count_; }     // K
+  // Grid time k (|k| <= K) of frame f: T_f + k dt_s.
+  double grid_time(std::size_t f, int k) const { return times_[f] + k * interval_; }
+  double first_time(std::size_t f) const { return grid_time(f, -half_count_); }
+  double last_time(std::size_t f) const { return grid_time(f, half_count_); }
+  // Every grid time >= 0 of every frame, ascending, coinciding ones (within 1e-9) once.
+  const std::vector<double>& targets() const { return targets_; }
+
+ private:
+  std::vector<double> times_;
+  double interval_, half_width_;
+  int half_count_;
+  std::vector<double> targets_;
+};
+
+// When a stepping simulation takes its samples: the step nearest each grid time.
+class SampleClock {
+ public:
+  explicit SampleClock(const SamplePlan& plan) : targets_(plan.targets()) {}
+  // Whether a sample is due at a step at discharge time `t`, steps being 2 `half_step` apart:
+  // whether a grid time not yet sampled lies within half_step of t. Advances past it. Call
+  // with non-decreasing t.
+  bool due(double t, double half_step);
+  bool done() const { return next_ >= targets_.size(); }
+  // The next grid time to sample (infinity when done).
+  double next() const;
+
+ private:
+  std::vector<double> targets_;
+  std::size_t next_ = 0;
+};
+
+// For a replay over stored snapshots at (non-decreasing) discharge times `times`: the indices of
+// those to feed, ascending: for each grid time the nearest snapshot within dt_s / 2, once.
+std::vector<std::size_t> select_stored_samples(const SamplePlan& plan,
+                                               const std::vector<double>& times);
+
+// A frame, as handed to on_frame.
+struct AveragedFrame {
+  FieldFrame fields;          // time, discharge_time (= requested_time) and the arrays
+  double requested_time = 0;  // T [sqrt(d/g)]
+  int samples = 0;            // snapshots with a weight in the time integral (> 1e-12 of the
+                              // largest)
+  bool complete = true;       // every grid time of the window had a sample
+};
+
+struct AveragerStatus {
+  bool waiting = false;  // the thread handing over samples is waiting for room
+  int frames_requested = 0;
+  int frames_written = 0;    // on_frame returned
+  int frames_skipped = 0;    // windows that got no sample (the run ended before them)
+  std::size_t queued = 0;    // handed over, not yet taken by the averager thread
+  std::size_t held = 0;      // kept for windows not yet complete
+  std::int64_t samples = 0;  // handed over in all
+  double wait_seconds = 0;   // total time push waited for room [s]
+  bool done = false;         // the averager thread has ended
+};
+
+struct AveragerOptions {
+  AveragingSettings settings;
+  std::vector<double> times;           // the discharge times of the frames (averaging.times)
+  double density = 1.909859317102744;  // particle density rho_p [m/d^3], for masses
+  std::size_t queue_capacity = 4;      // samples
+  // How far from its grid time a sample may be and still stand for it: half the time step for
+  // a run (SampleClock's step nearest), dt_s / 2 for a replay. 0: dt_s / 2.
+  double match_tolerance = 0;
+  // Called in the averager thread with each frame, in order of T: writes it. An exception
+  // stops the averager (push and finish then throw AveragingError with its message).
+  std::function<void(const AveragedFrame&)> on_frame;
+  // Test hook: called in the averager thread with each sample before it is used.
+  std::function<void(const Snapshot&)> before_sample;
+  // Polled while push and finish wait: when set, the averager abandons its work (as stop()).
+  const std::atomic<bool>* stop = nullptr;
+};
+
+// The averager thread failed (compute_frame or on_frame threw). what() says why.
+struct AveragingError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+class Averager {
+ public:
+  // Starts the thread. Throws std::invalid_argument for bad times or settings.
+  explicit Averager(AveragerOptions options);
+  // As stop() unless finish() or stop() ran.
+  ~Averager();
+  Averager(const Averager&) = delete;
+  Averager& operator=(const Averager&) = delete;
+
+  const SamplePlan& plan() const { return plan_; }
+  // Whether any frame needs contacts in its samples (stress, couple stress, spin supply).
+  bool needs_contacts() const;
+
+  // Hands one sample over; discharge times must not decrease (std::invalid_argument). Blocks
+  // while the queue is full; while it waits, calls on_wait (in this thread, with no lock held)
+  // when the wait begins and every `period` seconds after. Returns false, the sample not taken,
+  // when the averager is stopping (the stop flag or stop()). Throws AveragingError when the
+  // averager thread has failed.
+  bool push(std::shared_ptr<const Snapshot> sample, const std::function<void()>& on_wait = {},
+            double period = 0.5);
+  // No more samples: the averager computes every window still open, as described at the top,
+  // and ends. Waits for it, calling on_wait every `period` seconds meanwhile. Throws
+  // AveragingError when the averager thread has failed. A stop flag set meanwhile abandons the
+  // rest (as stop()).
+  void finish(const std::function<void()>& on_wait = {}, double period = 0.5);
+  // Abandons the samples not yet averaged and the open windows; returns when the thread has
+  // ended (after the frame it may be computing). Frames already written stay.
+  void stop();
+
+  AveragerStatus status() const;
+
+ private:
+  void run();
+  void take(std::shared_ptr<const Snapshot> s);
+  bool needed(double t) const;
+  void emit(std::size_t frame);
+  bool stop_requested() const;
+  void join_thread();
+
+  AveragerOptions opt_;
+  SamplePlan plan_;
+  double tolerance_;
+
+  // Averager thread only.
+  std::deque<std::shared_ptr<const Snapshot>> held_;  // ascending discharge time
+  std::size_t next_frame_ = 0;
+
+  mutable std::mutex m_;
+  std::condition_variable items_, room_, ended_;
+  std::deque<std::shared_ptr<const Snapshot>> queue_;
+  AveragerStatus status_;
+  double last_pushed_ = -INFINITY;
+  bool closed_ = false, abandon_ = false, failed_ = false;
+  std::string error_;
+  std::thread thread_;
+};
+
+}  // namespace hopper

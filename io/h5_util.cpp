@@ -1,0 +1,163 @@
+#include "io/h5_util.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+#include <thread>
+
+namespace hopper::h5 {
+
+void fail(const std::string& path, const std::string& what) {
+  throw std::runtime_error(path + ": " + what);
+}
+
+std::string error_stack() {
+  struct Acc {
+    std::string text;
+    int count = 0;
+  } acc;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
+        auto& a = *static_cast<Acc*>(data);
+        if (a.count < 3 && e->desc != nullptr && *e->desc != '\0') {
+          if (!a.text.empty()) a.text += "; ";
+          a.text += e->desc;
+          ++a.count;
+        }
+        return 0;
+      },
+      &acc);
+  return acc.text;
+}
+
+std::string describe(const H5::Exception& e) {
+  std::string msg = e.getFuncName();
+  if (!msg.empty()) msg += ": ";
+  return msg + e.getDetailMsg();
+}
+
+void quiet() { H5::Exception::dontPrint(); }
+
+H5::H5File open_file(const std::string& path, unsigned flags) {
+  const char* purpose = flags == H5F_ACC_RDONLY ? "reading" : "writing";
+  if (!std::filesystem::exists(path))
+    fail(path, std::string("cannot open for ") + purpose + ": no such file");
+  const auto deadline = std::chrono::steady_clock::now() + kBusyWait;
+  auto pause = std::chrono::milliseconds(1);
+  for (;;) {
+    try {
+      return H5::H5File(path, flags);
+    } catch (const H5::Exception& e) {
+      const std::string stack = error_stack();
+      // Not just "lock": "superblock" contains it.
+      const bool busy = stack.find("unable to lock") != std::string::npos ||
+                        stack.find("already open") != std::string::npos;
+      if (!busy || std::chrono::steady_clock::now() > deadline) {
+        fail(path, std::string("cannot open for ") + purpose + ": " +
+                       (stack.empty() ? describe(e) : stack));
+      }
+    }
+    std::this_thread::sleep_for(pause);
+    pause = std::min(pause * 2, std::chrono::milliseconds(50));
+  }
+}
+
+void create_compact_group(const H5::H5File& file, const std::string& path, const char* name,
+                          unsigned links) {
+  constexpr unsigned kMaxCompactLinks = 65535;  // the format's limit; dense storage above
+  const hid_t gcpl = H5Pcreate(H5P_GROUP_CREATE);
+  H5Pset_link_creation_order(gcpl, H5P_CRT_ORDER_TRACKED);  // selects the compact format
+  H5Pset_link_phase_change(gcpl, kMaxCompactLinks, kMaxCompactLinks);
+  H5Pset_est_link_info(gcpl, links, 6);
+  const hid_t g = H5Gcreate2(file.getId(), name, H5P_DEFAULT, gcpl, H5P_DEFAULT);
+  H5Pclose(gcpl);
+  if (g < 0) fail(path, std::string("cannot create /") + name + ": " + error_stack());
+  H5Gclose(g);
+}
+
+std::string key_of(int index) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%06d", index);
+  return buf;
+}
+
+std::vector<std::string> sorted_keys(const H5::Group& g, const std::string& path,
+                                     const std::string& where) {
+  std::vector<std::string> keys;
+  // One pass over the links: getObjnameByIdx would build the sorted table of all links anew
+  // for each index.
+  const herr_t status = H5Literate(
+      g.getId(), H5_INDEX_NAME, H5_ITER_INC, nullptr,
+      [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+        static_cast<std::vector<std::string>*>(data)->emplace_back(name);
+        return 0;
+      },
+      &keys);
+  if (status < 0) fail(path, "cannot list " + where + ": " + error_stack());
+  // Keys are zero-padded counts, so that is name order, except that a count past 999999 has
+  // more digits: order by length first.
+  std::sort(keys.begin(), keys.end(), [](const std::string& a, const std::string& b) {
+    return a.size() != b.size() ? a.size() < b.size() : a < b;
+  });
+  return keys;
+}
+
+bool valid_key(const std::string& key) {
+  return !key.empty() && key.find('/') == std::string::npos && key != "." && key != "..";
+}
+
+void write_attribute(H5::H5Object& o, const char* name, const H5::PredType& file_type,
+                     const H5::PredType& mem_type, const void* value) {
+  H5::Attribute a = o.createAttribute(name, file_type, H5::DataSpace(H5S_SCALAR));
+  a.write(mem_type, value);
+}
+
+void write_double_attribute(H5::H5Object& o, const char* name, double value) {
+  write_attribute(o, name, H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE, &value);
+}
+
+void write_int_attribute(H5::H5Object& o, const char* name, long long value) {
+  write_attribute(o, name, H5::PredType::STD_I64LE, H5::PredType::NATIVE_LLONG, &value);
+}
+
+void write_string_attribute(H5::H5Object& o, const char* name, const std::string& value) {
+  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+  type.setCset(H5T_CSET_UTF8);
+  H5::Attribute a = o.createAttribute(name, type, H5::DataSpace(H5S_SCALAR));
+  a.write(type, H5std_string(value));
+}
+
+namespace {
+H5::Attribute open_attribute(const H5::H5Object& o, const std::string& path,
+                             const std::string& object, const char* name) {
+  if (!o.attrExists(name)) fail(path, object + " has no attribute " + name);
+  return o.openAttribute(name);
+}
+}  // namespace
+
+double read_double_attribute(const H5::H5Object& o, const std::string& path,
+                             const std::string& object, const char* name) {
+  double v = 0;
+  open_attribute(o, path, object, name).read(H5::PredType::NATIVE_DOUBLE, &v);
+  return v;
+}
+
+long long read_int_attribute(const H5::H5Object& o, const std::string& path,
+                             const std::string& object, const char* name) {
+  long long v = 0;
+  open_attribute(o, path, object, name).read(H5::PredType::NATIVE_LLONG, &v);
+  return v;
+}
+
+std::string read_string_attribute(const H5::H5Object& o, const std::string& path,
+                                  const std::string& object, const char* name) {
+  H5::Attribute a = open_attribute(o, path, object, name);
+  if (a.getTypeClass() != H5T_STRING) fail(path, object + " attribute " + name + " is not text");
+  H5std_string v;
+  a.read(a.getStrType(), v);
+  return v;
+}
+
+}  // namespace hopper::h5

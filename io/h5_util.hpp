@@ -1,0 +1,67 @@
+// Small helpers shared by the HDF5 files of a run directory (snapshots.h5, fields.h5): errors
+// that name the file, waiting for another's lock, a crash-safe compact group, keys.
+//
+// Why compact groups and open-append-close: see the top of snapshot_h5.cpp.
+#pragma once
+
+#include <H5Cpp.h>
+
+#include <chrono>
+#include <string>
+#include <vector>
+
+namespace hopper::h5 {
+
+// Longest wait for another open of a file (in this process or another) to release its lock.
+constexpr auto kBusyWait = std::chrono::seconds(10);
+
+[[noreturn]] void fail(const std::string& path, const std::string& what);
+
+// The innermost few descriptions on this thread's HDF5 error stack, innermost first. Must be
+// called right after the failing call: the next HDF5 call (a destructor closing an object
+// included) clears the stack.
+std::string error_stack();
+std::string describe(const H5::Exception& e);
+
+// HDF5 prints every error to stderr by default; errors are reported by exception here. The
+// setting belongs to the calling thread's error stack (the library is built thread-safe), so
+// each entry point calls this.
+void quiet();
+
+// Opens an existing file, waiting up to kBusyWait while another open of it holds a conflicting
+// lock. Throws std::runtime_error naming the file.
+H5::H5File open_file(const std::string& path, unsigned flags);
+
+// Creates `name` in `file` as a compact group whose one object header is preallocated for
+// `links` links: appending a link then fills a free slot in place (crash safety, see
+// snapshot_h5.cpp). Throws std::runtime_error naming the file.
+void create_compact_group(const H5::H5File& file, const std::string& path, const char* name,
+                          unsigned links);
+
+// "000003": the key of the index-th group written.
+std::string key_of(int index);
+
+// The names of the links in `g`, in order of writing for keys made by key_of: by length, then
+// by name. Throws std::runtime_error naming the file and `where`.
+std::vector<std::string> sorted_keys(const H5::Group& g, const std::string& path,
+                                     const std::string& where);
+
+// Whether a key names a direct child (no '/', not "." or "..").
+bool valid_key(const std::string& key);
+
+// Scalar attributes.
+void write_attribute(H5::H5Object& o, const char* name, const H5::PredType& file_type,
+                     const H5::PredType& mem_type, const void* value);
+void write_double_attribute(H5::H5Object& o, const char* name, double value);
+void write_int_attribute(H5::H5Object& o, const char* name, long long value);
+// A variable-length UTF-8 string (h5py reads it as str).
+void write_string_attribute(H5::H5Object& o, const char* name, const std::string& value);
+// Throw std::runtime_error "PATH: OBJECT has no attribute NAME" when it is missing.
+double read_double_attribute(const H5::H5Object& o, const std::string& path,
+                             const std::string& object, const char* name);
+long long read_int_attribute(const H5::H5Object& o, const std::string& path,
+                             const std::string& object, const char* name);
+std::string read_string_attribute(const H5::H5Object& o, const std::string& path,
+                                  const std::string& object, const char* name);
+
+}  // namespace hopper::h5
