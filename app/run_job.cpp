@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <chrono>
+#include <thread>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -215,6 +216,26 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
                            {"bulk_density", pr.bulk_density}};
   };
 
+  // Paused: the state says so at once, then the status is refreshed every status_period (the
+  // wall time keeps running) until resumed or stopped; polled every 20 ms.
+  const auto wait_while_paused = [&] {
+    st.state = "paused";
+    fill_status();
+    publish(true);
+    auto last = clock::now();
+    while (opt.pause->load() && !(opt.stop && opt.stop->load())) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (std::chrono::duration<double>(clock::now() - last).count() >= opt.status_period) {
+        last = clock::now();
+        fill_status();
+        publish(true);
+      }
+    }
+    st.state = "running";
+    fill_status();
+    publish(true);
+  };
+
   series.append(series_row(sim, runner));
   std::size_t last_stage = runner.stage_index();
   try {
@@ -225,6 +246,10 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       if (opt.stop && opt.stop->load(std::memory_order_relaxed)) {
         st.state = "stopped";
         break;
+      }
+      if (opt.pause && opt.pause->load(std::memory_order_relaxed)) {
+        wait_while_paused();
+        continue;  // checks stop again
       }
       runner.step();
       const std::int64_t s = sim.step_count();

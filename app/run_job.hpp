@@ -25,6 +25,10 @@ struct RunOptions {
   std::function<void(const RunStatus&)> on_status;
   double status_period = 0.5;
   const std::atomic<bool>* stop = nullptr;  // set to stop early (state "stopped")
+  // While set, the simulation waits between steps (state "paused"; status.json and on_status
+  // still updated every status_period); cleared, it goes on from the same step. Stopping a
+  // paused run works.
+  const std::atomic<bool>* pause = nullptr;
   // The averaging thread (when averaging.times is not empty): samples the queue holds before
   // the simulation waits for it, and a test hook called there with each sample.
   std::size_t averaging_queue = 4;

@@ -40,7 +40,7 @@ if [ ${#pkgs[@]} -gt 0 ]; then
   [ "$(id -u)" = 0 ] || { echo "peer: need root to apt-get install ${pkgs[*]}" >&2; exit 1; }
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq "${pkgs[@]}" >/dev/null
+  apt-get install -y -qq --no-install-recommends "${pkgs[@]}" >/dev/null
 fi
 [ -x build/hopper ] || bash scripts/build.sh
 mpi=(mpirun --bind-to "$bind")
