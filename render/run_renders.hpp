@@ -1,0 +1,59 @@
+// The images and VTK files of a run directory (SPEC.md "A run directory"): what `hopper run`
+// writes at render.times and what the service renders on demand. The one interface the rest
+// of the program uses from render/.
+//
+// Thread safety: every function may be called from any thread; a thread that renders gets its
+// own off-screen (OSMesa) context the first time. Files are written under a temporary name and
+// renamed into place, so a reader never sees half a file.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace hopper {
+
+// A run directory lacks what an image or file needs (no snapshot, no contacts stored, no
+// fields frame, an unknown kind). The message says what is missing and where.
+struct RenderInputError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// SPEC.md's image kinds, in SPEC.md's order.
+const std::vector<std::string>& image_kinds();
+bool is_image_kind(std::string_view kind);
+// The kinds drawn from a snapshot (particles, velocity_vectors, force_network), from the
+// averaging settings alone (weighting_function), or from a fields frame (the others).
+bool is_particle_kind(std::string_view kind);
+bool is_field_kind(std::string_view kind);
+
+// T in file names (KIND_T.png, particles_T.vtu): the discharge time rounded to 1e-6 and printed
+// without trailing zeros ("60", "60.5", "0.25").
+std::string time_label(double discharge_time);
+
+// What a run directory holds, by discharge time, each list ascending.
+struct RunFrames {
+  std::vector<double> snapshots;                        // snapshots.h5
+  std::vector<double> fields;                           // fields.h5 frames
+  std::map<std::string, std::vector<double>> images;    // images/KIND_T.png present, by kind
+};
+RunFrames list_run_frames(const std::string& run_dir);
+
+// images/KIND_T.png for the stored time nearest t (the latest when t is empty), rendered now
+// unless the file is already there; returns its path. Particle kinds use the nearest snapshot,
+// field kinds the nearest fields frame, weighting_function the scene's averaging settings.
+// Throws RenderInputError when the run has nothing to draw it from.
+std::string ensure_run_image(const std::string& run_dir, const std::string& kind,
+                             std::optional<double> t);
+
+// particles_T.vtu, contacts_T.vtu or fields_T.vtu (what = "particles", "contacts", "fields")
+// for the stored time nearest t (latest when empty), written now unless already there, and
+// the .pvd collection of that kind updated; returns the .vtu's path. Throws RenderInputError
+// as above.
+std::string ensure_run_vtu(const std::string& run_dir, const std::string& what,
+                           std::optional<double> t);
+
+}  // namespace hopper
