@@ -1,5 +1,7 @@
 #include "analysis/averager.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <limits>
@@ -202,6 +204,8 @@ AveragerStatus Averager::status() const {
 }
 
 void Averager::run() {
+  // This thread's OpenMP team size (an ICV of the thread, so the simulation's is untouched).
+  if (opt_.threads > 0) omp_set_num_threads(opt_.threads);
   try {
     for (;;) {
       std::shared_ptr<const Snapshot> s;
@@ -339,7 +343,14 @@ void Averager::emit(std::size_t f) {
   // orifice opened), the same for every sample of the discharge.
   const double time = T + (nearest->time - nearest->discharge_time);
   AveragedFrame frame;
+  const auto started = clock_type::now();
   frame.fields = compute_frame(samples, opt_.settings, opt_.density, time, T);
+  const double took = std::chrono::duration<double>(clock_type::now() - started).count();
+  {
+    std::lock_guard lk(m_);
+    status_.busy_seconds += took;
+    status_.last_frame_seconds = took;
+  }
   frame.fields.time = time;
   frame.fields.discharge_time = T;
   frame.requested_time = T;

@@ -116,6 +116,8 @@ struct AveragerStatus {
   std::size_t held = 0;      // kept for windows not yet complete
   std::int64_t samples = 0;  // handed over in all
   double wait_seconds = 0;   // total time push waited for room [s]
+  double busy_seconds = 0;   // wall time spent computing frames [s]
+  double last_frame_seconds = 0;  // wall time of the last frame computed [s]
   bool done = false;         // the averager thread has ended
 };
 
@@ -134,6 +136,9 @@ struct AveragerOptions {
   std::function<void(const Snapshot&)> before_sample;
   // Polled while push and finish wait: when set, the averager abandons its work (as stop()).
   const std::atomic<bool>* stop = nullptr;
+  // OpenMP threads compute_frame uses in the averager thread (0: the OpenMP default). A run
+  // gives it its own thread count: the averager works in bursts between the simulation's steps.
+  int threads = 0;
 };
 
 // The averager thread failed (compute_frame or on_frame threw). what() says why.

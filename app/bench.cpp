@@ -1,10 +1,16 @@
 #include "app/bench.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <memory>
 
+#include "analysis/averager.hpp"
+#include "analysis/fields.hpp"
 #include "app/run_job.hpp"
+#include "io/averaging_json.hpp"
 #include "io/snapshot_h5.hpp"
 #include "sim/simulation.hpp"
 #include "sim/stage_runner.hpp"
@@ -81,6 +87,65 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
   }
   t.median_s = median(t.runs);
   return t;
+}
+
+// One frame's averaging cost on the packing after 200 steps of discharge (its contacts
+// included), at the scene's averaging settings: the frame holds 2 L_t / sample_interval + 1
+// samples, timed here as that many copies of the one snapshot (the cost is per sample and per
+// probe; the values do not matter). Also an estimate of the keep-up ratio: the averaging time
+// of the scene's frames over the simulation time of its discharge at the measured throughput
+// (the real ratio of a run is status.json's averaging.busy_per_wall).
+nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int threads,
+                              double particle_steps_per_s, bool quiet) {
+  const nlohmann::json& aj = averaging_json(loaded.resolved);
+  AveragingSettings settings = averaging_from_json(aj);
+  const std::vector<double> times = averaging_times(aj);
+  Simulation sim(base, threads);
+  sim.open_orifice();
+  sim.run_steps(200);
+  const auto snap = std::make_shared<const Snapshot>(sim.snapshot(true));
+  const SamplePlan plan(times.empty() ? std::vector<double>{100.0} : times, settings);
+  const int per_frame = settings.temporal_width > 0 ? 2 * plan.half_count() + 1 : 1;
+  const std::vector<WeightedSample> samples(static_cast<std::size_t>(per_frame),
+                                            WeightedSample{snap, 1.0 / per_frame});
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(threads);
+  auto time_frame = [&](const FieldSelection& f, const char* what) {
+    AveragingSettings s = settings;
+    s.fields = f;
+    const auto t0 = std::chrono::steady_clock::now();
+    compute_frame(samples, s, base.material.density, 0, 0);
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!quiet) std::fprintf(stderr, "averaging, %s: %.2f s per frame\n", what, sec);
+    return sec;
+  };
+  FieldSelection density_only{true, false, false, false, false, false};
+  const double density_s = time_frame(density_only, "density only");
+  const double scene_s = time_frame(settings.fields, "the scene's fields");
+  const double all_s = time_frame(FieldSelection{}, "all fields");
+  omp_set_num_threads(before);
+  // Simulation wall time of the discharge up to the last frame's window end, at this rate.
+  const double last = times.empty() ? 0.0 : plan.last_time(plan.frames() - 1);
+  const double sim_s = last / base.time_step * static_cast<double>(sim.particles().size()) /
+                       particle_steps_per_s;
+  return {{"kernel", kernel_name(settings.kernel)},
+          {"spatial_width", settings.spatial_width},
+          {"temporal_width", settings.temporal_width},
+          {"sample_interval", settings.sample_interval},
+          {"grid_points", settings.grid.r().size() * settings.grid.z().size()},
+          {"azimuthal_samples", settings.azimuthal_samples},
+          {"samples_per_frame", per_frame},
+          {"particles", sim.particles().size()},
+          {"contacts", snap->contacts.size()},
+          {"threads", threads},
+          {"frame_s_density_only", density_s},
+          {"frame_s_scene_fields", scene_s},
+          {"frame_s_all_fields", all_s},
+          {"density_over_all", density_s / all_s},
+          {"frames", times.size()},
+          {"simulation_s_to_last_frame", sim_s},
+          {"keep_up_ratio_estimate",
+           sim_s > 0 ? scene_s * static_cast<double>(times.size()) / sim_s : 0.0}};
 }
 
 }  // namespace
@@ -163,6 +228,7 @@ nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
     }
     out["effects"] = table;
   }
+  if (opt.averaging) out["averaging"] = time_averaging(loaded, base, threads, rate(full), opt.quiet);
   return out;
 }
 

@@ -17,6 +17,10 @@ struct BenchOptions {
   std::string settled;       // start from this snapshots.h5 (its last snapshot) instead of settling
   std::string save_settled;  // write the settled state here for later --settled runs
   bool quiet = false;
+  // Also time the averaging (analysis/fields.hpp) of one frame at the scene's averaging
+  // settings on the discharging packing: density alone, the scene's fields, and all fields,
+  // each with the frame's full number of time samples.
+  bool averaging = false;
 };
 
 // Settles the scene (runs the stages before the one that opens the orifice; untimed), opens

@@ -26,7 +26,7 @@ const char* kUsage =
     "usage:\n"
     "  hopper run SCENE.json [--out DIR] [--set KEY.PATH=VALUE]... [--threads K]\n"
     "  hopper validate SCENE.json [--set KEY.PATH=VALUE]...\n"
-    "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects]\n"
+    "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects] [--averaging]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
     "exit codes: 0 done, 2 invalid scene or usage, 3 numerical failure\n";
@@ -150,6 +150,7 @@ int cmd_bench(const hopper::Args& a) {
   opt.threads = static_cast<int>(a.get_int("threads", 0));
   opt.repeat = static_cast<int>(a.get_int("repeat", 3));
   opt.effects_table = a.has("effects");
+  opt.averaging = a.has("averaging");
   opt.settled = a.get("settled", "");
   opt.save_settled = a.get("save-settled", "");
   if (opt.steps < 1 || opt.repeat < 1) throw hopper::UsageError("--steps and --repeat must be >= 1");
@@ -172,7 +173,7 @@ int main(int argc, char** argv) {
   try {
     const hopper::Args a = hopper::parse_args(
         argc, argv, {"out", "threads", "steps", "repeat", "settled", "save-settled"},
-        {"effects", "help"});
+        {"effects", "averaging", "help"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "validate") return cmd_validate(a);
     if (a.command == "bench") return cmd_bench(a);

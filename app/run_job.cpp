@@ -42,13 +42,6 @@ SeriesRow series_row(const Simulation& sim, const StageRunner& runner) {
   return r;
 }
 
-// The averaging section of a resolved scene ({} when it has none).
-const nlohmann::json& averaging_json(const nlohmann::json& resolved) {
-  static const nlohmann::json empty = nlohmann::json::object();
-  const auto it = resolved.find("averaging");
-  return it == resolved.end() ? empty : *it;
-}
-
 // An Averager writing into DIR/fields.h5: the file is created here, before the first sample.
 std::unique_ptr<Averager> make_averager(const std::string& dir, const AveragingSettings& settings,
                                         std::vector<double> times, double density,
@@ -88,6 +81,8 @@ nlohmann::json averaging_status(const AveragerStatus& a) {
           {"held", a.held},
           {"samples", a.samples},
           {"wait_seconds", a.wait_seconds},
+          {"busy_seconds", a.busy_seconds},
+          {"last_frame_seconds", a.last_frame_seconds},
           {"done", a.done}};
 }
 
@@ -141,6 +136,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       ao.match_tolerance = half_step;
       ao.before_sample = opt.averaging_hook;
       ao.stop = opt.stop;
+      ao.threads = threads;
       averager = make_averager(opt.out_dir, averaging_from_json(aj), std::move(times),
                                scene.material.density, std::move(ao));
       sample_clock.emplace(averager->plan());
@@ -171,7 +167,12 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       st.particle_steps_per_s = static_cast<double>(sim.step_count() - steps_at_start) *
                                 static_cast<double>(sim.particles().size()) / st.wall_seconds;
     }
-    if (averager) st.extra["averaging"] = averaging_status(averager->status());
+    if (averager) {
+      const AveragerStatus a = averager->status();
+      nlohmann::json& j = st.extra["averaging"] = averaging_status(a);
+      // The keep-up ratio: averaging time over the run's wall time so far (below 1 it keeps up).
+      j["busy_per_wall"] = st.wall_seconds > 0 ? a.busy_seconds / st.wall_seconds : 0.0;
+    }
   };
   // While the averager's queue is full (or at the end, while it finishes), status.json keeps
   // being written from here: "averaging.waiting" says the simulation waits.

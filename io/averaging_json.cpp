@@ -38,6 +38,12 @@ double any_number(const json& j, const char* name, const std::string& path, doub
 
 }  // namespace
 
+const json& averaging_json(const json& resolved) {
+  static const json empty = json::object();
+  const auto it = resolved.find("averaging");
+  return it == resolved.end() ? empty : *it;
+}
+
 AveragingSettings averaging_from_json(const json& a) {
   AveragingSettings s;
   if (!a.is_object()) throw SceneError("averaging", "must be an object, got " + a.dump());

@@ -10,6 +10,9 @@
 
 namespace hopper {
 
+// The averaging section of a resolved scene ({} when it has none).
+const nlohmann::json& averaging_json(const nlohmann::json& resolved_scene);
+
 // A key that is absent keeps AveragingSettings's default. Throws SceneError naming the key
 // ("averaging.grid.spacing") when a value has the wrong type or is out of range, as a resolved
 // scene never has.
