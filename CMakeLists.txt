@@ -57,33 +57,6 @@ hopper_target(hopper_io)
 target_include_directories(hopper_io SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(hopper_io PUBLIC hopper_analysis nlohmann_json::nlohmann_json ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 
-# render/: off-screen images (OSMesa through VTK) and VTK XML files. The only place VTK and
-# OSMesa appear. OSMesa is linked before VTK: render/osmesa_context.cpp routes GLEW's GLX
-# look-ups to it (shared/notes/RENDERING.md).
-# Debian's VTK exports a VTK::mpi target naming MPI::MPI_C even when no module used needs MPI.
-if(NOT TARGET MPI::MPI_C)
-  find_package(MPI QUIET COMPONENTS C)
-  if(NOT TARGET MPI::MPI_C)
-    add_library(MPI::MPI_C INTERFACE IMPORTED)
-  endif()
-endif()
-find_package(VTK 9.1 REQUIRED COMPONENTS RenderingOpenGL2 RenderingCore RenderingFreeType
-  RenderingAnnotation RenderingContextOpenGL2 RenderingContext2D FiltersSources FiltersCore
-  FiltersGeneral IOImage IOXML CommonCore CommonDataModel InteractionStyle ChartsCore
-  ViewsContext2D)
-find_library(OSMESA_LIBRARY OSMesa REQUIRED)
-file(GLOB_RECURSE RENDER_SOURCES CONFIGURE_DEPENDS render/*.cpp)
-add_library(hopper_render STATIC ${RENDER_SOURCES})
-hopper_target(hopper_render)
-target_link_libraries(hopper_render PUBLIC hopper_io PRIVATE ${OSMESA_LIBRARY} ${VTK_LIBRARIES})
-vtk_module_autoinit(TARGETS hopper_render MODULES ${VTK_LIBRARIES})
-# The GLX look-up functions defined in render/ must be seen by the GLEW library VTK loads.
-target_link_options(hopper_render INTERFACE -rdynamic)
-# bench/render.sh: the time of each image kind on the paper's hopper.
-add_executable(hopper_render_bench bench/render_bench.cpp)
-hopper_target(hopper_render_bench)
-target_link_libraries(hopper_render_bench PRIVATE hopper_render hopper_io)
-
 # app/: the command line (run, validate, bench).
 file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)
 list(FILTER APP_LIB_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
@@ -91,20 +64,9 @@ add_library(hopper_app STATIC ${APP_LIB_SOURCES})
 hopper_target(hopper_app)
 target_link_libraries(hopper_app PUBLIC hopper_io hopper_analysis)
 
-# server/: the HTTP service (`hopper serve`), the only place HTTP appears. Debian's cpp-httplib is
-# a compiled library; its header must see the feature macros it was built with (pkg-config's
-# Cflags), so it comes through pkg-config.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-file(GLOB SERVER_SOURCES CONFIGURE_DEPENDS server/*.cpp)
-add_library(hopper_server STATIC ${SERVER_SOURCES})
-hopper_target(hopper_server)
-target_link_libraries(hopper_server PUBLIC hopper_app hopper_render PRIVATE PkgConfig::HTTPLIB)
-
 add_executable(hopper app/main.cpp)
 hopper_target(hopper)
-target_link_libraries(hopper PRIVATE hopper_app hopper_server)
-target_compile_definitions(hopper PRIVATE HOPPER_WEB_DIR="${CMAKE_SOURCE_DIR}/web_static")
+target_link_libraries(hopper PRIVATE hopper_app)
 target_compile_definitions(hopper PRIVATE HOPPER_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
 
 enable_testing()
