@@ -57,6 +57,33 @@ hopper_target(hopper_io)
 target_include_directories(hopper_io SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(hopper_io PUBLIC hopper_analysis nlohmann_json::nlohmann_json ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 
+# render/: off-screen images (OSMesa through VTK) and VTK XML files. The only place VTK and
+# OSMesa appear. OSMesa is linked before VTK: render/osmesa_context.cpp routes GLEW's GLX
+# look-ups to it (shared/notes/RENDERING.md).
+# Debian's VTK exports a VTK::mpi target naming MPI::MPI_C even when no module used needs MPI.
+if(NOT TARGET MPI::MPI_C)
+  find_package(MPI QUIET COMPONENTS C)
+  if(NOT TARGET MPI::MPI_C)
+    add_library(MPI::MPI_C INTERFACE IMPORTED)
+  endif()
+endif()
+find_package(VTK 9.1 REQUIRED COMPONENTS RenderingOpenGL2 RenderingCore RenderingFreeType
+  RenderingAnnotation RenderingContextOpenGL2 RenderingContext2D FiltersSources FiltersCore
+  FiltersGeneral IOImage IOXML CommonCore CommonDataModel InteractionStyle ChartsCore
+  ViewsContext2D)
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+file(GLOB_RECURSE RENDER_SOURCES CONFIGURE_DEPENDS render/*.cpp)
+add_library(hopper_render STATIC ${RENDER_SOURCES})
+hopper_target(hopper_render)
+target_link_libraries(hopper_render PUBLIC hopper_io PRIVATE ${OSMESA_LIBRARY} ${VTK_LIBRARIES})
+vtk_module_autoinit(TARGETS hopper_render MODULES ${VTK_LIBRARIES})
+# The GLX look-up functions defined in render/ must be seen by the GLEW library VTK loads.
+target_link_options(hopper_render INTERFACE -rdynamic)
+# bench/render.sh: the time of each image kind on the paper's hopper.
+add_executable(hopper_render_bench bench/render_bench.cpp)
+hopper_target(hopper_render_bench)
+target_link_libraries(hopper_render_bench PRIVATE hopper_render hopper_io)
+
 # app/: the command line (run, validate, bench).
 file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)
 list(FILTER APP_LIB_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")

@@ -27,3 +27,14 @@ add_dependencies(hopper_physics_tests hopper)
 add_test(NAME physics COMMAND hopper_physics_tests)
 set_tests_properties(physics PROPERTIES LABELS physics ENVIRONMENT GOMP_SPINCOUNT=10000
   TIMEOUT 1800)
+
+# render/ tests: their own binary, so that a broken server test does not break them. No DISPLAY:
+# the images are drawn through OSMesa alone.
+file(GLOB RENDER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
+add_executable(hopper_render_tests ${RENDER_TESTS})
+hopper_target(hopper_render_tests)
+target_link_libraries(hopper_render_tests PRIVATE hopper_app hopper_render ${VTK_LIBRARIES}
+  GTest::gtest GTest::gtest_main)
+target_compile_definitions(hopper_render_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+gtest_discover_tests(hopper_render_tests PROPERTIES LABELS unit
+  ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,77 @@
+// The image kinds drawn from in-memory data (SPEC.md image kinds; the paper's Figs. 1-4, 7-10).
+// run_renders.* picks the data from a run directory; these functions only draw. Every image
+// has a title (kind and discharge time), axes in d, the hopper's outline, z upward, and a colour
+// bar naming its quantity and unit (the chart of the weighting functions has axis titles and a
+// legend instead). The same input gives the same pixels.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "analysis/fields.hpp"
+#include "analysis/kernels.hpp"
+#include "render/image.hpp"
+#include "sim/snapshot.hpp"
+
+namespace hopper {
+
+// The hopper's walls in the r-z plane: a cylinder of `radius` from z_bottom to z_top, and the
+// bottom plate at z_bottom with a hole of `orifice_radius` (0: closed plate; no bottom when
+// has_bottom is false).
+struct Outline {
+  bool present = false;
+  double radius = 0;          // [d]
+  double z_bottom = 0, z_top = 0;  // [d]
+  bool has_bottom = false;
+  double orifice_radius = 0;  // [d]
+};
+
+struct ImageOptions {
+  int width = 1024, height = 768;  // [pixels] (render.width, render.height)
+  std::string color_by = "speed";  // render.color_by, for `particles`
+  Outline outline;
+};
+
+// The quantities `particles` can be coloured by (render.color_by).
+const std::vector<std::string>& particle_color_quantities();
+
+// The central section (SPEC.md): particles whose centre lies within 0.5 d of the plane y = 0,
+// by storage index in the snapshot, in id order.
+std::vector<std::size_t> central_section(const Snapshot& s, double half_width = 0.5);
+
+// Fig. 1: the section's particles as discs of their radius, coloured by options.color_by.
+// Throws RenderInputError for an unknown color_by.
+Image render_particles(const Snapshot& s, const ImageOptions& options);
+// Fig. 2: an arrow per section particle, its in-plane velocity (v_x, v_z), length proportional
+// to the speed (the fastest 1.5 d), coloured by speed.
+Image render_velocity_vectors(const Snapshot& s, const ImageOptions& options);
+// Fig. 3: a stick between the centres of each pair of touching section particles, and from the
+// centre to the contact point for wall contacts, width proportional to the normal force (the
+// largest of the image 0.5 d), coloured by it; the discs faint below. Throws RenderInputError
+// when the snapshot has no contacts.
+Image render_force_network(const Snapshot& s, const ImageOptions& options);
+
+// Fig. 4: f(s) (eq. 24) for several L_t and g(s) (eq. 25) for several L_p, as line charts, for
+// the scene's kernel; the scene's own widths are among those drawn.
+struct WeightingInput {
+  KernelKind kernel = KernelKind::SB;
+  double spatial_width = 4, temporal_width = 4;  // the scene's L_p [d], L_t [sqrt(d/g)]
+  double discharge_time = 0;                     // for the title [sqrt(d/g)]
+};
+Image render_weighting_function(const WeightingInput& in, const ImageOptions& options);
+
+// Figs. 7-10: a field of the frame as a filled contour map over the r-z plane mirrored about
+// the axis (x = -r on the left); velocity_field as arrows (u_r, u_z) over the speed. `kind` is
+// one of the field kinds of run_renders.hpp. Throws RenderInputError when the frame lacks the
+// field or the kind is not a field kind.
+Image render_field(const FieldFrame& frame, std::string_view kind, const ImageOptions& options);
+
+// What a field kind shows: the dataset and component of fields.h5 and the colour bar's title.
+struct FieldQuantity {
+  std::string dataset;   // "stress"
+  int component = 0;     // into the 1, 3 or 9 values per point (-1: the in-plane speed)
+  std::string label;     // "stress_zz [pi rho_p d g / 6]"
+};
+FieldQuantity field_quantity(std::string_view kind);
+
+}  // namespace hopper
