@@ -91,9 +91,20 @@ add_library(hopper_app STATIC ${APP_LIB_SOURCES})
 hopper_target(hopper_app)
 target_link_libraries(hopper_app PUBLIC hopper_io hopper_analysis)
 
+# server/: the HTTP service (`hopper serve`), the only place HTTP appears. Debian's cpp-httplib is
+# a compiled library; its header must see the feature macros it was built with (pkg-config's
+# Cflags), so it comes through pkg-config.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+file(GLOB SERVER_SOURCES CONFIGURE_DEPENDS server/*.cpp)
+add_library(hopper_server STATIC ${SERVER_SOURCES})
+hopper_target(hopper_server)
+target_link_libraries(hopper_server PUBLIC hopper_app hopper_render PRIVATE PkgConfig::HTTPLIB)
+
 add_executable(hopper app/main.cpp)
 hopper_target(hopper)
-target_link_libraries(hopper PRIVATE hopper_app)
+target_link_libraries(hopper PRIVATE hopper_app hopper_server)
+target_compile_definitions(hopper PRIVATE HOPPER_WEB_DIR="${CMAKE_SOURCE_DIR}/web_static")
 target_compile_definitions(hopper PRIVATE HOPPER_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
 
 enable_testing()

@@ -5,17 +5,22 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <thread>
 
 #include "app/bench.hpp"
 #include "app/cli.hpp"
 #include "app/progress.hpp"
 #include "app/run_job.hpp"
 #include "io/scene_json.hpp"
+#include "server/http_server.hpp"
 #include "sim/simulation.hpp"
 #include "sim/sources.hpp"
 
 #ifndef HOPPER_SCENES_DIR
 #define HOPPER_SCENES_DIR "scenes"
+#endif
+#ifndef HOPPER_WEB_DIR
+#define HOPPER_WEB_DIR "web_static"
 #endif
 
 namespace {
@@ -29,6 +34,9 @@ const char* kUsage =
     "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects] [--averaging]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
+    "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
+    "               [--max-runs N] [--max-particles N] [--max-body BYTES] [--threads K]\n"
+    "               [--scenes DIR] [--web DIR] [--http-threads N]\n"
     "exit codes: 0 done, 2 invalid scene or usage, 3 numerical failure\n";
 
 std::atomic<bool> g_stop{false};
@@ -140,6 +148,46 @@ int cmd_average(const hopper::Args& a) {
   return r.stopped ? 1 : 0;
 }
 
+// The HTTP service until SIGINT/SIGTERM; then every run is stopped and its files closed.
+int cmd_serve(const hopper::Args& a) {
+  if (!a.positional.empty()) throw hopper::UsageError("serve takes no positional arguments");
+  const auto bounded = [&](const char* flag, long long def, long long lo, long long hi) {
+    const long long v = a.get_int(flag, def);
+    if (v < lo || v > hi) {
+      throw hopper::UsageError(std::string("--") + flag + " must be in [" + std::to_string(lo) +
+                               ", " + std::to_string(hi) + "], got " + std::to_string(v));
+    }
+    return v;
+  };
+  hopper::server::ServerOptions opt;
+  opt.host = a.get("host", "127.0.0.1");
+  opt.port = static_cast<int>(bounded("port", 8080, 0, 65535));
+  opt.web_dir = a.get("web", HOPPER_WEB_DIR);
+  opt.max_body = static_cast<std::size_t>(bounded("max-body", 1 << 20, 1024, 1LL << 30));
+  opt.http_threads = static_cast<int>(bounded("http-threads", 64, 2, 1024));
+  opt.runs.data_dir = a.get("data", "runs");
+  opt.runs.scenes_dir = a.get("scenes", HOPPER_SCENES_DIR);
+  opt.runs.max_concurrent = static_cast<int>(bounded("max-concurrent", 1, 1, 64));
+  opt.runs.max_queued = static_cast<int>(bounded("max-queued", 16, 0, 10000));
+  opt.runs.max_runs = static_cast<int>(bounded("max-runs", 200, 1, 100000));
+  opt.runs.max_particles = bounded("max-particles", 200000, 1, 100000000);
+  opt.runs.threads = static_cast<int>(bounded("threads", 0, 0, 1024));
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  hopper::server::HttpServer server(opt);
+  const int port = server.start();
+  std::cerr << "hopper serve: listening on " << opt.host << ":" << port << "; runs in "
+            << opt.runs.data_dir << " (" << server.runs().list().size() << " found), presets from "
+            << opt.runs.scenes_dir << "\n";
+  std::cerr << "open http://" << (opt.host == "0.0.0.0" ? std::string("127.0.0.1") : opt.host)
+            << ":" << port << "/\n";
+  while (!g_stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  std::cerr << "hopper serve: stopping (runs are stopped and their files closed)\n";
+  server.stop();
+  std::cerr << "hopper serve: stopped\n";
+  return 0;
+}
+
 int cmd_bench(const hopper::Args& a) {
   const std::string path = a.positional.empty()
                                ? std::string(HOPPER_SCENES_DIR) + "/hopper-paper.json"
@@ -172,12 +220,16 @@ int main(int argc, char** argv) {
   }
   try {
     const hopper::Args a = hopper::parse_args(
-        argc, argv, {"out", "threads", "steps", "repeat", "settled", "save-settled"},
+        argc, argv,
+        {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
+         "web", "scenes", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
+         "http-threads"},
         {"effects", "averaging", "help"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "validate") return cmd_validate(a);
     if (a.command == "bench") return cmd_bench(a);
     if (a.command == "average") return cmd_average(a);
+    if (a.command == "serve") return cmd_serve(a);
     if (a.command == "help" || a.command == "--help" || a.command == "-h" || a.has("help")) {
       std::cout << kUsage;
       return 0;

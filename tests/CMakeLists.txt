@@ -38,3 +38,22 @@ target_link_libraries(hopper_render_tests PRIVATE hopper_app hopper_render ${VTK
 target_compile_definitions(hopper_render_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(hopper_render_tests PROPERTIES LABELS unit
   ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
+
+# server/ tests: the service in-process on a free loopback port (tiny scenes, well under a
+# minute), plus `hopper serve` as a process for the signal test.
+file(GLOB SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*.cpp)
+add_executable(hopper_server_tests ${SERVER_TESTS})
+hopper_target(hopper_server_tests)
+target_link_libraries(hopper_server_tests PRIVATE hopper_server PkgConfig::HTTPLIB GTest::gtest
+  GTest::gtest_main)
+target_compile_definitions(hopper_server_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  HOPPER_BINARY="$<TARGET_FILE:hopper>")
+add_dependencies(hopper_server_tests hopper)
+gtest_discover_tests(hopper_server_tests PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
+  ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
+
+# The dashboard in Debian's Chromium (playwright-core from tests/browser/package-lock.json):
+# `hopper serve` on a free port, a run started from the form, the bar moving, an image shown.
+add_test(NAME browser COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh $<TARGET_FILE:hopper>)
+set_tests_properties(browser PROPERTIES LABELS browser TIMEOUT 400
+  ENVIRONMENT GOMP_SPINCOUNT=10000 ENVIRONMENT_MODIFICATION "DISPLAY=unset:")

@@ -1,0 +1,62 @@
+// The service's one render thread: it owns the off-screen (OSMesa) context that render/ makes
+// for the thread that draws (render/run_renders.hpp), and draws images and writes VTK files on
+// demand, one job at a time, in order. A request queues a job and waits on its future.
+//
+// A job holds its run's files lock shared while it draws, so a delete of the run waits for it;
+// a job whose run was deleted before it began fails with RenderInputError (the request's 404).
+#pragma once
+
+#include <condition_variable>
+#include <deque>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "server/run_manager.hpp"
+
+namespace hopper::server {
+
+class RenderWorker {
+ public:
+  enum class What { Image, Vtu };
+
+  explicit RenderWorker(std::size_t max_jobs = 64);
+  ~RenderWorker();  // stop()
+  RenderWorker(const RenderWorker&) = delete;
+  RenderWorker& operator=(const RenderWorker&) = delete;
+
+  // Queues ensure_run_image(run->dir, kind, t) (What::Image) or ensure_run_vtu(run->dir, kind,
+  // t). The future gives the file's path, or throws what the render call threw
+  // (RenderInputError when the run has nothing to draw it from, or was deleted). Throws
+  // ServiceError 503 when max_jobs are waiting or the worker has stopped.
+  std::future<std::string> submit(std::shared_ptr<Run> run, What what, std::string kind,
+                                  std::optional<double> t);
+
+  // Finishes the job at hand; the waiting ones fail with ServiceError 503. Idempotent.
+  void stop();
+
+  std::size_t jobs_done() const;
+
+ private:
+  struct Job {
+    std::shared_ptr<Run> run;
+    What what;
+    std::string kind;
+    std::optional<double> t;
+    std::promise<std::string> done;
+  };
+  void loop();
+
+  const std::size_t max_jobs_;
+  mutable std::mutex m_;
+  std::condition_variable cv_;
+  std::deque<Job> jobs_;
+  bool stopping_ = false;
+  std::size_t done_ = 0;
+  std::thread thread_;
+};
+
+}  // namespace hopper::server

@@ -1,0 +1,485 @@
+#include "server/run_manager.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <system_error>
+
+#include "app/run_job.hpp"
+#include "server/run_id.hpp"
+
+namespace hopper::server {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// A file's modification time in seconds since 1970, or 0.
+double mtime_seconds(const fs::path& p) {
+  std::error_code ec;
+  const auto t = fs::last_write_time(p, ec);
+  if (ec) return 0;
+  const auto sys = std::chrono::file_clock::to_sys(t);
+  return std::chrono::duration<double>(sys.time_since_epoch()).count();
+}
+
+bool is_active_state(const std::string& s) { return s == "running" || s == "paused"; }
+bool is_final_state(const std::string& s) {
+  return s == "finished" || s == "failed" || s == "stopped";
+}
+
+// Preset names are file stems; only these characters, so a name is never a path.
+bool is_preset_name(const std::string& n) {
+  if (n.empty() || n.size() > 64) return false;
+  return std::all_of(n.begin(), n.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+           c == '-' || c == '_';
+  });
+}
+
+// A service stores many runs; the averaging grid is the one setting whose memory is not
+// bounded by the particle count (about 400 bytes a cell for every field).
+constexpr double kMaxGridCells = 250000;
+
+std::int64_t particle_count(const Scene& s) {
+  return s.particles.kind == SourceKind::Fill ? s.particles.fill.count
+                                               : static_cast<std::int64_t>(s.particles.list.size());
+}
+
+const char* particle_count_key(const Scene& s) {
+  switch (s.particles.kind) {
+    case SourceKind::Fill: return "particles.fill.count";
+    case SourceKind::List: return "particles.list";
+    case SourceKind::File: return "particles.file";
+  }
+  return "particles";
+}
+
+}  // namespace
+
+Run::Run(std::string id_, std::string name_, std::string dir_, RunStatus status, double created_)
+    : id(std::move(id_)),
+      name(std::move(name_)),
+      dir(std::move(dir_)),
+      created(created_),
+      status_(std::move(status)) {}
+
+Run::~Run() {
+  // The manager joins every thread it started before dropping a run; this is the last guard.
+  if (thread_.joinable()) {
+    if (thread_.get_id() == std::this_thread::get_id()) {
+      thread_.detach();
+    } else {
+      stop_ = true;
+      thread_.join();
+    }
+  }
+}
+
+void Run::join() {
+  std::lock_guard<std::mutex> lock(join_m_);
+  if (thread_.joinable()) thread_.join();
+}
+
+RunStatus Run::status() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return status_;
+}
+
+RunManager::RunManager(ManagerOptions options) : opt_(std::move(options)) {
+  if (opt_.max_concurrent < 1) opt_.max_concurrent = 1;
+  fs::create_directories(opt_.data_dir);
+  recover();
+}
+
+RunManager::~RunManager() { shutdown(); }
+
+void RunManager::recover() {
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(opt_.data_dir, ec)) {
+    const std::string id = e.path().filename().string();
+    // Only directories this service made (by the shape of their name) and that hold a status.
+    if (!is_run_id(id) || !e.is_directory(ec) || !fs::exists(e.path() / "status.json", ec)) {
+      continue;
+    }
+    RunStatus st;
+    try {
+      st = read_status(e.path().string());
+    } catch (const std::exception&) {
+      continue;  // not a run directory we can describe; left alone
+    }
+    if (!is_final_state(st.state)) {
+      st.extra["stopped_by"] = "a restart of the service (it was " + st.state + ")";
+      st.state = "stopped";
+      try {
+        write_status(e.path().string(), st);
+      } catch (const std::exception&) {
+        // listed as stopped even if the disk refuses the rewrite
+      }
+    }
+    std::string name = id;
+    try {
+      const json scene = read_json_file((e.path() / "scene.json").string());
+      if (scene.contains("name") && scene["name"].is_string()) name = scene["name"];
+    } catch (const std::exception&) {
+    }
+    runs_[id] = std::make_shared<Run>(id, name, e.path().string(), st,
+                                      mtime_seconds(e.path() / "scene.json"));
+  }
+}
+
+std::vector<std::string> RunManager::preset_names() const {
+  std::vector<std::string> names;
+  std::error_code ec;
+  if (opt_.scenes_dir.empty()) return names;
+  for (const fs::directory_entry& e : fs::directory_iterator(opt_.scenes_dir, ec)) {
+    if (e.path().extension() != ".json") continue;
+    const std::string stem = e.path().stem().string();
+    if (is_preset_name(stem)) names.push_back(stem);
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+json RunManager::presets() const {
+  json out = json::array();
+  for (const std::string& n : preset_names()) {
+    try {
+      const json scene = read_json_file((fs::path(opt_.scenes_dir) / (n + ".json")).string());
+      out.push_back({{"name", n},
+                     {"description", scene.value("description", std::string())},
+                     {"scene", scene}});
+    } catch (const std::exception&) {
+      // an unreadable preset is not offered
+    }
+  }
+  return out;
+}
+
+LoadedScene RunManager::scene_from_body(const json& body) const {
+  if (!body.is_object()) {
+    throw ServiceError(400, "the body must be a JSON object: a scene, or "
+                            "{\"preset\": NAME, \"set\": {KEY.PATH: VALUE}}");
+  }
+  json scene;
+  std::string base_dir;
+  std::optional<json> preset_file;  // the preset's own particles.file, which it may keep
+  if (body.contains("preset")) {
+    for (const auto& item : body.items()) {
+      if (item.key() != "preset" && item.key() != "set") {
+        throw ServiceError(400, item.key() + ": unknown key beside \"preset\" (allowed: preset, set)");
+      }
+    }
+    if (!body["preset"].is_string()) throw ServiceError(400, "preset: must be a string");
+    const std::string name = body["preset"];
+    const std::vector<std::string> names = preset_names();
+    if (!is_preset_name(name) || std::find(names.begin(), names.end(), name) == names.end()) {
+      std::string known;
+      for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+      throw ServiceError(400, "preset: unknown preset " + json(name).dump() + " (bundled: " +
+                                  known + ")");
+    }
+    try {
+      scene = read_json_file((fs::path(opt_.scenes_dir) / (name + ".json")).string());
+    } catch (const std::exception& e) {
+      throw ServiceError(500, std::string("preset ") + name + ": " + e.what());
+    }
+    base_dir = opt_.scenes_dir;
+    if (scene.contains("particles") && scene["particles"].is_object() &&
+        scene["particles"].contains("file")) {
+      preset_file = scene["particles"]["file"];
+    }
+    if (body.contains("set")) {
+      const json& sets = body["set"];
+      if (!sets.is_object()) throw ServiceError(400, "set: must be an object {KEY.PATH: VALUE}");
+      for (const auto& item : sets.items()) apply_set(scene, item.key() + "=" + item.value().dump());
+    }
+    scene["preset"] = name;
+  } else {
+    scene = body;
+  }
+  // A file path in a request would let a client make the service read any file it can.
+  if (scene.contains("particles") && scene["particles"].is_object() &&
+      scene["particles"].contains("file") && !scene["particles"]["file"].is_null() &&
+      !(preset_file && *preset_file == scene["particles"]["file"])) {
+    throw ServiceError(400, "particles.file: not accepted by the service (use particles.fill or "
+                            "particles.list)");
+  }
+  LoadedScene loaded = parse_scene(scene, base_dir);  // SceneError names the key
+  const std::int64_t n = particle_count(loaded.scene);
+  if (n > opt_.max_particles) {
+    throw ServiceError(413, std::string(particle_count_key(loaded.scene)) + ": " +
+                                std::to_string(n) + " particles are more than this service's " +
+                                "limit of " + std::to_string(opt_.max_particles) +
+                                " (hopper serve --max-particles)");
+  }
+  if (loaded.resolved.contains("averaging") && loaded.resolved["averaging"].contains("grid")) {
+    const json& g = loaded.resolved["averaging"]["grid"];
+    const double h = g.value("spacing", 1.0);
+    const double cells = (g.value("r_max", 0.0) / h) * ((g.value("z_max", 0.0) - g.value("z_min", 0.0)) / h);
+    if (cells > kMaxGridCells) {
+      throw ServiceError(400, "averaging.grid.spacing: the grid would have " +
+                                  std::to_string(static_cast<long long>(cells)) +
+                                  " cells, more than the service's limit of " +
+                                  std::to_string(static_cast<long long>(kMaxGridCells)));
+    }
+  }
+  return loaded;
+}
+
+std::string RunManager::create(const json& body) {
+  LoadedScene loaded = scene_from_body(body);
+  std::lock_guard<std::mutex> lock(m_);
+  if (shutting_down_) throw ServiceError(503, "the service is shutting down");
+  if (static_cast<int>(runs_.size()) >= opt_.max_runs) {
+    throw ServiceError(429, "the data directory holds " + std::to_string(runs_.size()) +
+                                " runs, the limit (hopper serve --max-runs); delete some first");
+  }
+  if (active_ >= opt_.max_concurrent && static_cast<int>(queue_.size()) >= opt_.max_queued) {
+    throw ServiceError(503, std::to_string(queue_.size()) + " runs are already waiting (the " +
+                                "limit, hopper serve --max-queued); try again later");
+  }
+  std::string id;
+  std::error_code ec;
+  do {
+    id = new_run_id();
+  } while (runs_.count(id) != 0 || fs::exists(fs::path(opt_.data_dir) / id, ec));
+  const fs::path dir = fs::path(opt_.data_dir) / id;
+  RunStatus st;  // state "queued"
+  st.stage = loaded.scene.stages.empty() ? std::string() : loaded.scene.stages.front().name;
+  st.particles = particle_count(loaded.scene);
+  try {
+    fs::create_directories(dir);
+    write_json_file((dir / "scene.json").string(), loaded.resolved);
+    write_status(dir.string(), st);
+  } catch (const std::exception& e) {
+    fs::remove_all(dir, ec);
+    throw ServiceError(500, std::string("cannot create the run directory: ") + e.what());
+  }
+  // Strictly after the previous run, so the order of creation is kept within a clock tick.
+  last_created_ = std::max(now_seconds(), std::nextafter(last_created_, 1e300));
+  auto run = std::make_shared<Run>(id, loaded.scene.name, dir.string(), st, last_created_);
+  run->scene_ = std::move(loaded);
+  runs_[id] = run;
+  queue_.push_back(run);
+  schedule();
+  return id;
+}
+
+void RunManager::schedule() {
+  while (!shutting_down_ && active_ < opt_.max_concurrent && !queue_.empty()) {
+    std::shared_ptr<Run> run = queue_.front();
+    queue_.pop_front();
+    ++active_;
+    {
+      // "running" from here on, so pause and stop act on it while it sets up.
+      std::lock_guard<std::mutex> rl(run->m_);
+      run->status_.state = "running";
+    }
+    run->thread_ = std::thread([this, run] { execute(run); });
+  }
+}
+
+void RunManager::execute(const std::shared_ptr<Run>& run) {
+  RunOptions opt;
+  opt.out_dir = run->dir;
+  opt.threads = opt_.threads;
+  opt.status_period = opt_.status_period;
+  opt.stop = &run->stop_;
+  opt.pause = &run->pause_;
+  Run* r = run.get();
+  opt.on_status = [r](const RunStatus& s) {
+    std::lock_guard<std::mutex> lock(r->m_);
+    r->status_ = s;
+    r->changed_.notify_all();
+  };
+  RunStatus final_status;
+  try {
+    final_status = run_scene(*run->scene_, opt);
+  } catch (const std::exception& e) {
+    // A scene that parses but cannot be set up (a fill that does not fit), or a disk error.
+    final_status = run->status();
+    final_status.state = "failed";
+    final_status.error = e.what();
+    try {
+      write_status(run->dir, final_status);
+    } catch (const std::exception&) {
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(run->m_);
+    run->status_ = final_status;
+    run->scene_.reset();
+    run->changed_.notify_all();
+  }
+  std::lock_guard<std::mutex> lock(m_);
+  --active_;
+  schedule();
+}
+
+std::shared_ptr<Run> RunManager::find(const std::string& id) const {
+  if (!is_run_id(id)) return nullptr;
+  std::lock_guard<std::mutex> lock(m_);
+  auto it = runs_.find(id);
+  return it == runs_.end() ? nullptr : it->second;
+}
+
+std::shared_ptr<Run> RunManager::get(const std::string& id) const {
+  std::shared_ptr<Run> run = find(id);
+  if (!run) throw ServiceError(404, "no run " + json(id).dump());
+  return run;
+}
+
+json RunManager::status_json(const Run& run) {
+  json j = to_json(run.status());
+  j["id"] = run.id;
+  j["name"] = run.name;
+  j["created"] = run.created;
+  return j;
+}
+
+json RunManager::list() const {
+  std::vector<std::shared_ptr<Run>> runs;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    for (const auto& kv : runs_) runs.push_back(kv.second);
+  }
+  std::stable_sort(runs.begin(), runs.end(), [](const auto& a, const auto& b) {
+    return a->created > b->created;
+  });
+  json out = json::array();
+  for (auto it = runs.begin(); it != runs.end(); ++it) {  // newest first
+    const RunStatus s = (*it)->status();
+    json j = {{"id", (*it)->id},       {"name", (*it)->name}, {"created", (*it)->created},
+              {"state", s.state},      {"stage", s.stage},
+              {"progress", s.progress}, {"time", s.time},
+              {"discharge_time", s.discharge_time}, {"step", s.step},
+              {"particles", s.particles}, {"discharged", s.discharged},
+              {"wall_seconds", s.wall_seconds}, {"particle_steps_per_s", s.particle_steps_per_s}};
+    if (!s.error.empty()) j["error"] = s.error;
+    out.push_back(std::move(j));
+  }
+  return out;
+}
+
+json RunManager::wait_for(Run& run, bool (*done)(const std::string& state)) {
+  std::unique_lock<std::mutex> lock(run.m_);
+  run.changed_.wait_for(lock, std::chrono::duration<double>(opt_.control_wait),
+                        [&] { return done(run.status_.state); });
+  lock.unlock();
+  return status_json(run);
+}
+
+json RunManager::pause(const std::string& id) {
+  std::shared_ptr<Run> run = get(id);
+  {
+    std::lock_guard<std::mutex> lock(run->m_);
+    if (run->status_.state != "running") {
+      throw ServiceError(409, "run " + id + " is " + run->status_.state +
+                                  "; only a running run can be paused");
+    }
+    run->pause_ = true;
+  }
+  return wait_for(*run, [](const std::string& s) { return s != "running"; });
+}
+
+json RunManager::resume(const std::string& id) {
+  std::shared_ptr<Run> run = get(id);
+  {
+    std::lock_guard<std::mutex> lock(run->m_);
+    if (run->status_.state != "paused") {
+      throw ServiceError(409, "run " + id + " is " + run->status_.state +
+                                  "; only a paused run can be resumed");
+    }
+    run->pause_ = false;
+  }
+  return wait_for(*run, [](const std::string& s) { return s != "paused"; });
+}
+
+json RunManager::stop(const std::string& id) {
+  std::shared_ptr<Run> run = get(id);
+  bool stopped_in_queue = false;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    auto q = std::find(queue_.begin(), queue_.end(), run);
+    if (q != queue_.end()) {  // never started: stopped at once
+      queue_.erase(q);
+      std::lock_guard<std::mutex> rl(run->m_);
+      run->status_.state = "stopped";
+      run->scene_.reset();
+      try {
+        write_status(run->dir, run->status_);
+      } catch (const std::exception&) {
+      }
+      run->changed_.notify_all();
+      stopped_in_queue = true;
+    }
+  }
+  if (stopped_in_queue) return status_json(*run);
+  {
+    std::lock_guard<std::mutex> lock(run->m_);
+    if (!is_active_state(run->status_.state)) {
+      throw ServiceError(409, "run " + id + " is " + run->status_.state + "; it cannot be stopped");
+    }
+    run->stop_ = true;
+  }
+  return wait_for(*run, [](const std::string& s) { return is_final_state(s); });
+}
+
+void RunManager::remove(const std::string& id) {
+  std::shared_ptr<Run> run = get(id);
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    if (runs_.erase(id) == 0) throw ServiceError(404, "no run " + json(id).dump());
+    auto q = std::find(queue_.begin(), queue_.end(), run);
+    if (q != queue_.end()) queue_.erase(q);
+  }
+  run->stop_ = true;
+  run->pause_ = false;
+  run->join();
+  std::unique_lock<std::shared_mutex> files(run->files_mutex);
+  run->deleted = true;
+  std::error_code ec;
+  fs::remove_all(run->dir, ec);
+  if (ec) throw ServiceError(500, "cannot remove " + run->dir + ": " + ec.message());
+}
+
+void RunManager::shutdown() {
+  std::vector<std::shared_ptr<Run>> runs;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    shutting_down_ = true;
+    for (const std::shared_ptr<Run>& run : queue_) {
+      std::lock_guard<std::mutex> rl(run->m_);
+      run->status_.state = "stopped";
+      run->scene_.reset();
+      try {
+        write_status(run->dir, run->status_);
+      } catch (const std::exception&) {
+      }
+    }
+    queue_.clear();
+    for (const auto& kv : runs_) runs.push_back(kv.second);
+  }
+  for (const std::shared_ptr<Run>& run : runs) run->stop_ = true;
+  // No thread is started once shutting_down_ is set, so thread_ is stable here.
+  for (const std::shared_ptr<Run>& run : runs) run->join();
+}
+
+int RunManager::active() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return active_;
+}
+
+int RunManager::queued() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return static_cast<int>(queue_.size());
+}
+
+}  // namespace hopper::server

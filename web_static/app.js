@@ -1,0 +1,381 @@
+// The hopper dashboard: runs with their state and progress (polled), a form to start a run from
+// a preset with a few overrides, and per run the rendered images over discharge time and its
+// files. Plain JS against the service's API (SPEC.md "HTTP API"); text is always set as text.
+'use strict';
+
+const $ = (id) => document.getElementById(id);
+const PARTICLE_KINDS = ['particles', 'velocity_vectors', 'force_network'];
+const FILES = ['scene.json', 'status.json', 'series.csv', 'snapshots.h5', 'fields.h5'];
+const POLL_RUNS_MS = 1000;
+const POLL_FRAMES_MS = 2500;
+
+let presets = [];
+let selected = null;      // id of the run shown in the detail panel
+let frames = null;        // its /frames answer
+let followLatest = true;  // the slider stays at the newest time as times arrive
+let imageUrl = null;      // what the image shows (or is loading)
+let imageBusy = false;
+
+async function api(path, options = {}) {
+  const res = await fetch(path, options);
+  const text = await res.text();
+  let body = null;
+  if (text) {
+    try { body = JSON.parse(text); } catch (e) { body = text; }
+  }
+  if (!res.ok) throw new Error((body && body.error) || `${res.status} ${res.statusText}`);
+  return body;
+}
+
+function el(tag, cls, text) {
+  const e = document.createElement(tag);
+  if (cls) e.className = cls;
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+function fmt(x, digits = 2) {
+  return typeof x === 'number' ? x.toFixed(digits) : '–';
+}
+
+function dischargeStageIndex(scene) {
+  const stages = scene.stages || [];
+  const k = stages.findIndex((s) => s.open_orifice);
+  return k >= 0 ? k : stages.length - 1;
+}
+
+// ---- presets and the form ----
+
+async function loadPresets() {
+  presets = await api('/api/presets');
+  const sel = $('preset');
+  sel.textContent = '';
+  for (const p of presets) sel.append(new Option(p.name, p.name));
+  const small = presets.findIndex((p) => p.name === 'hopper-small');
+  if (small >= 0) sel.selectedIndex = small;
+  fillForm();
+}
+
+function currentPreset() {
+  return presets.find((p) => p.name === $('preset').value);
+}
+
+function fillForm() {
+  const p = currentPreset();
+  if (!p) return;
+  const s = p.scene;
+  $('preset-description').textContent = p.description || '';
+  $('count').value = s.particles && s.particles.fill ? s.particles.fill.count : '';
+  $('count').disabled = !(s.particles && s.particles.fill);
+  $('orifice').value = s.hopper ? s.hopper.orifice_diameter : '';
+  $('orifice').disabled = !s.hopper;
+  const stage = (s.stages || [])[dischargeStageIndex(s)] || {};
+  $('discharge').value = stage.duration !== undefined ? stage.duration : (stage.max_duration || '');
+}
+
+// The overrides as --set paths: only those that differ from the preset.
+function overrides() {
+  const p = currentPreset();
+  const s = p.scene;
+  const set = {};
+  const count = Number($('count').value);
+  if (!$('count').disabled && $('count').value !== '' && count !== s.particles.fill.count) {
+    set['particles.fill.count'] = count;
+  }
+  const orifice = Number($('orifice').value);
+  if (!$('orifice').disabled && $('orifice').value !== '' && orifice !== s.hopper.orifice_diameter) {
+    set['hopper.orifice_diameter'] = orifice;
+  }
+  if ($('discharge').value !== '') {
+    const k = dischargeStageIndex(s);
+    const stage = s.stages[k];
+    const d = Number($('discharge').value);
+    if (stage.duration !== undefined) {
+      if (d !== stage.duration) set[`stages.${k}.duration`] = d;
+    } else if (d !== stage.max_duration) {
+      // A stage that ends on a condition: the duration is its cap, and its minimum stays below.
+      set[`stages.${k}.max_duration`] = d;
+      if ((stage.min_duration || 0) >= d) set[`stages.${k}.min_duration`] = 0;
+    }
+  }
+  return set;
+}
+
+async function startRun(ev) {
+  ev.preventDefault();
+  $('form-error').textContent = '';
+  $('start').disabled = true;
+  try {
+    const r = await api('/api/runs', {
+      method: 'POST',
+      headers: {'Content-Type': 'application/json'},
+      body: JSON.stringify({preset: $('preset').value, set: overrides()}),
+    });
+    await refreshRuns();
+    select(r.id);
+  } catch (e) {
+    $('form-error').textContent = e.message;
+  } finally {
+    $('start').disabled = false;
+  }
+}
+
+// ---- the list of runs ----
+
+function runItem(run) {
+  let li = document.querySelector(`#runs li[data-id="${run.id}"]`);
+  if (!li) {
+    li = el('li', 'run');
+    li.dataset.id = run.id;
+    const head = el('div', 'run-head');
+    head.append(el('span', 'name'), el('span', 'id'), el('span', 'state'));
+    const bar = el('div', 'bar');
+    bar.append(el('div', 'fill'));
+    const buttons = el('div', 'buttons');
+    for (const action of ['pause', 'resume', 'stop', 'delete']) {
+      const b = el('button', `btn-${action}`, action[0].toUpperCase() + action.slice(1));
+      b.type = 'button';
+      b.dataset.action = action;
+      b.addEventListener('click', (ev) => {
+        ev.stopPropagation();
+        control(run.id, action);
+      });
+      buttons.append(b);
+    }
+    li.append(head, bar, el('div', 'run-meta'), el('div', 'error'), buttons);
+    li.addEventListener('click', () => select(run.id));
+  }
+  li.querySelector('.name').textContent = run.name;
+  li.querySelector('.id').textContent = run.id;
+  const state = li.querySelector('.state');
+  state.textContent = run.state;
+  state.className = `state state-${run.state}`;
+  const bar = li.querySelector('.bar');
+  bar.dataset.progress = String(run.progress);
+  bar.title = `${(100 * run.progress).toFixed(1)} %`;
+  li.querySelector('.fill').style.width = `${(100 * run.progress).toFixed(2)}%`;
+  li.querySelector('.run-meta').textContent =
+      `${run.stage || '–'} · t = ${fmt(run.time)} (discharge ${fmt(run.discharge_time)}) · ` +
+      `${run.particles} in, ${run.discharged} out · ${(100 * run.progress).toFixed(1)} %`;
+  li.querySelector('.error').textContent = run.error || '';
+  const can = {
+    pause: run.state === 'running',
+    resume: run.state === 'paused',
+    stop: ['queued', 'running', 'paused'].includes(run.state),
+    delete: true,
+  };
+  for (const b of li.querySelectorAll('button')) b.disabled = !can[b.dataset.action];
+  li.classList.toggle('selected', run.id === selected);
+  return li;
+}
+
+async function refreshRuns() {
+  let list;
+  try {
+    list = await api('/api/runs');
+  } catch (e) {
+    $('health').textContent = `service unreachable: ${e.message}`;
+    $('health').className = 'health bad';
+    return;
+  }
+  const ul = $('runs');
+  const items = list.map(runItem);
+  ul.replaceChildren(...items);
+  $('no-runs').hidden = list.length > 0;
+  const active = list.filter((r) => r.state === 'running' || r.state === 'paused').length;
+  const queued = list.filter((r) => r.state === 'queued').length;
+  $('health').textContent = `${list.length} runs · ${active} active · ${queued} queued`;
+  $('health').className = 'health ok';
+  if (selected) {
+    const run = list.find((r) => r.id === selected);
+    if (!run) {
+      selected = null;
+      $('detail').hidden = true;
+    } else {
+      $('detail-status').textContent =
+          `${run.state} · stage ${run.stage || '–'} · t = ${fmt(run.time)} · ` +
+          `${run.particles} particles, ${run.discharged} discharged · ` +
+          `${(run.particle_steps_per_s / 1e6).toFixed(2)} M particle-steps/s`;
+    }
+  }
+}
+
+async function control(id, action) {
+  try {
+    if (action === 'delete') {
+      if (!window.confirm(`Delete run ${id} and its files?`)) return;
+      await api(`/api/runs/${id}`, {method: 'DELETE'});
+    } else {
+      await api(`/api/runs/${id}/${action}`, {method: 'POST'});
+    }
+  } catch (e) {
+    window.alert(e.message);
+  }
+  refreshRuns();
+}
+
+// ---- one run: images over time, files ----
+
+function select(id) {
+  if (selected !== id) {
+    selected = id;
+    frames = null;
+    followLatest = true;
+    imageUrl = null;
+    $('image').removeAttribute('src');
+    $('image-note').textContent = '';
+  }
+  $('detail').hidden = false;
+  $('detail-title').textContent = `Run ${id}`;
+  for (const li of document.querySelectorAll('#runs li')) {
+    li.classList.toggle('selected', li.dataset.id === id);
+  }
+  loadFrames();
+}
+
+function timesFor(kind) {
+  if (!frames) return [];
+  if (PARTICLE_KINDS.includes(kind)) return frames.snapshots;
+  if (kind === 'weighting_function') return [];
+  return frames.fields;
+}
+
+function currentTime() {
+  const times = timesFor($('kind').value);
+  if (times.length === 0) return null;
+  return times[Math.min(Number($('slider').value), times.length - 1)];
+}
+
+function updateSlider() {
+  const times = timesFor($('kind').value);
+  const slider = $('slider');
+  slider.max = String(Math.max(0, times.length - 1));
+  slider.disabled = times.length < 2;
+  if (followLatest) slider.value = slider.max;
+  const t = currentTime();
+  $('time-label').textContent = t === null ? '–' : fmt(t, 3);
+}
+
+function link(href, text) {
+  const a = el('a', null, text);
+  a.href = href;
+  return a;
+}
+
+function updateFiles() {
+  const ul = $('files');
+  ul.textContent = '';
+  const base = `/api/runs/${selected}`;
+  for (const f of FILES) {
+    if (!frames || frames.files[f] === undefined) continue;
+    const li = el('li');
+    li.append(link(`${base}/${f}`, f), el('span', 'size', ` ${(frames.files[f] / 1024).toFixed(1)} KiB`));
+    ul.append(li);
+  }
+  const tSnap = frames && frames.snapshots.length ? frames.snapshots : null;
+  const tField = frames && frames.fields.length ? frames.fields : null;
+  const kind = $('kind').value;
+  const t = currentTime();
+  const pick = (times) => (t !== null && times.includes(t) ? t : times[times.length - 1]);
+  if (tSnap) {
+    const ts = PARTICLE_KINDS.includes(kind) ? pick(tSnap) : tSnap[tSnap.length - 1];
+    for (const what of ['particles', 'contacts']) {
+      const li = el('li');
+      li.append(link(`${base}/${what}.vtu?t=${ts}`, `${what}.vtu`), el('span', 'size', ` t = ${fmt(ts, 3)}`));
+      ul.append(li);
+    }
+  }
+  if (tField) {
+    const tf = !PARTICLE_KINDS.includes(kind) ? pick(tField) : tField[tField.length - 1];
+    const li = el('li');
+    li.append(link(`${base}/fields.vtu?t=${tf}`, 'fields.vtu'), el('span', 'size', ` t = ${fmt(tf, 3)}`));
+    ul.append(li);
+  }
+}
+
+async function loadFrames() {
+  if (!selected) return;
+  const id = selected;
+  let f;
+  try {
+    f = await api(`/api/runs/${id}/frames`);
+  } catch (e) {
+    $('image-note').textContent = e.message;
+    return;
+  }
+  if (id !== selected) return;
+  frames = f;
+  const kindSel = $('kind');
+  if (kindSel.options.length === 0) {
+    for (const k of f.image_kinds) kindSel.append(new Option(k.replace(/_/g, ' '), k));
+    kindSel.value = 'particles';
+  }
+  updateSlider();
+  updateFiles();
+  showImage();
+}
+
+async function showImage() {
+  if (!selected || !frames) return;
+  const kind = $('kind').value;
+  const times = timesFor(kind);
+  const t = currentTime();
+  if (kind !== 'weighting_function' && times.length === 0) {
+    $('image-note').textContent = PARTICLE_KINDS.includes(kind)
+        ? 'no snapshot stored yet' : 'no fields frame yet (the averaging writes them at averaging.times)';
+    return;
+  }
+  const url = `/api/runs/${selected}/images/${kind}.png` + (t === null ? '' : `?t=${t}`);
+  if (url === imageUrl || imageBusy) return;
+  imageBusy = true;
+  imageUrl = url;
+  $('image-note').textContent = 'rendering…';
+  try {
+    const res = await fetch(url);
+    if (!res.ok) {
+      let msg = `${res.status}`;
+      try { msg = (await res.json()).error; } catch (e) { /* not JSON */ }
+      throw new Error(msg);
+    }
+    const blob = await res.blob();
+    const img = $('image');
+    if (img.src.startsWith('blob:')) URL.revokeObjectURL(img.src);
+    img.src = URL.createObjectURL(blob);
+    $('image-note').textContent =
+        `${kind.replace(/_/g, ' ')} at discharge time ${t === null ? '(scene settings)' : fmt(t, 3)}`;
+  } catch (e) {
+    imageUrl = null;  // try again at the next poll
+    $('image-note').textContent = `no image: ${e.message}`;
+  } finally {
+    imageBusy = false;
+  }
+  // The slider may have moved while this one rendered.
+  const now = `/api/runs/${selected}/images/${$('kind').value}.png` +
+      (currentTime() === null ? '' : `?t=${currentTime()}`);
+  if (now !== imageUrl) showImage();
+}
+
+// ---- wiring ----
+
+function init() {
+  $('preset').addEventListener('change', fillForm);
+  $('start-form').addEventListener('submit', startRun);
+  $('kind').addEventListener('change', () => {
+    followLatest = true;
+    updateSlider();
+    updateFiles();
+    showImage();
+  });
+  $('slider').addEventListener('input', () => {
+    followLatest = Number($('slider').value) === Number($('slider').max);
+    updateSlider();
+    updateFiles();
+    showImage();
+  });
+  loadPresets().catch((e) => { $('form-error').textContent = `presets: ${e.message}`; });
+  refreshRuns();
+  setInterval(refreshRuns, POLL_RUNS_MS);
+  setInterval(loadFrames, POLL_FRAMES_MS);
+}
+
+init();
