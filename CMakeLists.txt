@@ -107,5 +107,12 @@ target_link_libraries(hopper PRIVATE hopper_app hopper_server)
 target_compile_definitions(hopper PRIVATE HOPPER_WEB_DIR="${CMAKE_SOURCE_DIR}/web_static")
 target_compile_definitions(hopper PRIVATE HOPPER_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
 
+# bench/server_load.sh: the service's latency and a run's speed under a polling load.
+add_executable(hopper_server_load bench/server_load.cpp)
+hopper_target(hopper_server_load)
+target_link_libraries(hopper_server_load PRIVATE hopper_server PkgConfig::HTTPLIB)
+target_compile_definitions(hopper_server_load PRIVATE
+  HOPPER_SCENES_DIR="${CMAKE_SOURCE_DIR}/scenes")
+
 enable_testing()
 add_subdirectory(tests)

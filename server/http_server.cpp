@@ -107,6 +107,16 @@ bool is_inside(const fs::path& path, const fs::path& dir) {
   return true;
 }
 
+// httplib::Server with its listening socket in reach: Debian's build listens with a backlog of
+// 5, and connections beyond it wait for a SYN retransmit (1 s) when many clients connect at once.
+class Listener : public httplib::Server {
+ public:
+  void widen_backlog() {
+    const socket_t fd = svr_sock_;
+    if (fd != INVALID_SOCKET) ::listen(fd, SOMAXCONN);  // on a listening socket: a new backlog
+  }
+};
+
 const char* status_text(int status) {
   switch (status) {
     case 400: return "bad request";
@@ -129,7 +139,7 @@ struct HttpServer::Impl {
   ServerOptions opt;
   RunManager runs;
   RenderWorker render;
-  httplib::Server http;
+  Listener http;
   std::thread listener;
   int port = -1;
   std::mutex stop_m;
@@ -326,6 +336,7 @@ int HttpServer::start() {
     }
     s.port = s.opt.port;
   }
+  s.http.widen_backlog();
   s.listener = std::thread([&s] { s.http.listen_after_bind(); });
   return s.port;
 }

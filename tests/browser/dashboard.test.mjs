@@ -37,6 +37,7 @@ function startService(dataDir) {
         ok(m[1]);
       }
     });
+    proc.on('error', (e) => fail(new Error(`cannot start ${hopper}: ${e.message}`)));
     proc.on('exit', (code) => fail(new Error(`hopper serve exited (${code}): ${err}`)));
   });
   return { proc, url };
@@ -44,7 +45,7 @@ function startService(dataDir) {
 
 function stopService(proc) {
   return new Promise((ok) => {
-    if (proc.exitCode !== null) return ok(proc.exitCode);
+    if (proc.exitCode !== null || proc.pid === undefined) return ok(proc.exitCode);
     proc.on('exit', (code) => ok(code));
     proc.kill('SIGTERM');
     setTimeout(() => proc.kill('SIGKILL'), 15_000).unref();
