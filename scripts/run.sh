@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The main job: set up, build, and run the bundled default scene (hopper-small) to the end.
-# Extra arguments go to `hopper run` (e.g. --set particles.fill.count=1000).
+# The main job: set up, build, and start the service (`hopper serve`) with the bundled presets
+# (scenes/), runs kept in ./runs. It prints the address to open ("open http://127.0.0.1:8080/");
+# Ctrl-C stops every run cleanly. Extra arguments go to `hopper serve` (e.g. --port 8081,
+# --max-concurrent 2, --threads 1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-exec ./build/hopper run scenes/hopper-small.json --out runs/hopper-small "$@"
+exec ./build/hopper serve --data runs "$@"
