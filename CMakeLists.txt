@@ -89,7 +89,7 @@ file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)
 list(FILTER APP_LIB_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
 add_library(hopper_app STATIC ${APP_LIB_SOURCES})
 hopper_target(hopper_app)
-target_link_libraries(hopper_app PUBLIC hopper_io hopper_analysis)
+target_link_libraries(hopper_app PUBLIC hopper_render hopper_io hopper_analysis)
 
 # server/: the HTTP service (`hopper serve`), the only place HTTP appears. Debian's cpp-httplib is
 # a compiled library; its header must see the feature macros it was built with (pkg-config's

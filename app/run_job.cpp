@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <thread>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "io/averaging_json.hpp"
 #include "io/fields_h5.hpp"
 #include "io/snapshot_h5.hpp"
+#include "render/render_queue.hpp"
 #include "sim/simulation.hpp"
 #include "sim/stage_runner.hpp"
 
@@ -115,8 +117,15 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   Simulation sim(scene, threads);
   StageRunner runner(sim, scene.stages);
   SeriesWriter series((fs::path(opt.out_dir) / "series.csv").string());
+  // The render thread, when render.times asks for images and VTK files at some discharge times
+  // (render/render_queue.hpp). The snapshot it draws from is stored too, so that the service
+  // finds it again; snapshots.h5 is made for it even without regular snapshots.
+  const RenderSettings render = render_settings(loaded.resolved);
+  std::unique_ptr<RenderQueue> renders;
+  if (!render.times.empty()) renders = std::make_unique<RenderQueue>(opt.out_dir, render);
+  std::size_t next_render = 0;
   std::optional<SnapshotWriter> snaps;
-  if (scene.output.snapshot_interval > 0) {
+  if (scene.output.snapshot_interval > 0 || renders) {
     snaps.emplace((fs::path(opt.out_dir) / "snapshots.h5").string());
   }
   const double dt = scene.time_step;
@@ -137,6 +146,16 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       ao.before_sample = opt.averaging_hook;
       ao.stop = opt.stop;
       ao.threads = threads;
+      if (renders) {
+        // In the averager thread: a frame at a render.times entry goes to the render thread.
+        ao.on_frame = [r = renders.get()](const AveragedFrame& f) {
+          const std::vector<double>& rt = r->settings().times;
+          if (std::any_of(rt.begin(), rt.end(),
+                          [&](double t) { return std::abs(t - f.requested_time) < 1e-9; })) {
+            r->push_fields(std::make_shared<const FieldFrame>(f.fields));
+          }
+        };
+      }
       averager = make_averager(opt.out_dir, averaging_from_json(aj), std::move(times),
                                scene.material.density, std::move(ao));
       sample_clock.emplace(averager->plan());
@@ -173,6 +192,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       // The keep-up ratio: averaging time over the run's wall time so far (below 1 it keeps up).
       j["busy_per_wall"] = st.wall_seconds > 0 ? a.busy_seconds / st.wall_seconds : 0.0;
     }
+    if (renders) st.extra["render"] = to_json(renders->status());
   };
   // While the averager's queue is full (or at the end, while it finishes), status.json keeps
   // being written from here: "averaging.waiting" says the simulation waits.
@@ -186,9 +206,25 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
     const bool sample_due = sample_clock && (!sample_after_opening || sim.orifice_open()) &&
                             sample_clock->due(sim.discharge_time(), half_step);
     std::shared_ptr<const Snapshot> written;
-    if (snap_due && snaps) {
+    if (snap_due && snaps && snap_every > 0) {
       written = std::make_shared<const Snapshot>(sim.snapshot(scene.output.contacts));
       snaps->append(*written);
+    }
+    // At a render.times entry (the step nearest it, during the discharge): a snapshot with
+    // contacts (force_network, contacts_T.vtu), stored after a regular one of the same step.
+    const bool render_due = renders && next_render < render.times.size() &&
+                            (!sample_after_opening || sim.orifice_open()) &&
+                            sim.discharge_time() >= render.times[next_render] - half_step;
+    if (render_due) {
+      while (next_render < render.times.size() &&
+             render.times[next_render] <= sim.discharge_time() + half_step) {
+        ++next_render;
+      }
+      if (!(written && written->has_contacts)) {
+        written = std::make_shared<const Snapshot>(sim.snapshot(true));
+        snaps->append(*written);
+      }
+      renders->push_snapshot(written);
     }
     if (!sample_due) return;
     const bool contacts = averager->needs_contacts();
@@ -293,6 +329,9 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
       if (st.error.empty()) st.error = e.what();
     }
   }
+  // The images and files still queued are drawn; a failure among them is in status.json
+  // ("render.errors") and does not fail the run.
+  if (renders) renders->finish();
   if (st.state == "running") st.state = "finished";
   report_packing();
   fill_status();

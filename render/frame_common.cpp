@@ -176,7 +176,17 @@ void style_text(vtkTextProperty* p, int size) {
 
 }  // namespace
 
-Canvas::Canvas(int width, int height) : width_(width), height_(height) {
+namespace {
+
+std::mutex& drawing_mutex() {
+  static std::mutex m;
+  return m;
+}
+
+}  // namespace
+
+Canvas::Canvas(int width, int height)
+    : drawing_(drawing_mutex()), width_(width), height_(height) {
   make_offscreen_current(width, height);
   window_ = vtkSmartPointer<vtkGenericOpenGLRenderWindow>::New();
   window_->SetSize(width, height);

@@ -11,6 +11,7 @@
 #include <vtkType.h>
 
 #include <array>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -71,7 +72,11 @@ struct AxisRange {
 AxisRange nice_range(double lo, double hi, int target = 5);
 
 // One image being drawn: a vtkGenericOpenGLRenderWindow on this thread's OSMesa context, white
-// background, one renderer with a parallel camera.
+// background, one renderer with a parallel camera. Each thread has its own context, but VTK's
+// text and font caches (vtkTextRenderer, vtkFreeTypeTools) are process-wide singletons that are
+// not safe to use from two threads at once (seen: crashes and different glyph pixels), so a
+// Canvas holds a process-wide lock from construction to destruction: images are drawn one at a
+// time, from whatever thread.
 class Canvas {
  public:
   Canvas(int width, int height);
@@ -101,6 +106,7 @@ class Canvas {
   int font_size(double fraction_of_height) const;
 
  private:
+  std::unique_lock<std::mutex> drawing_;
   int width_, height_;
   vtkSmartPointer<vtkGenericOpenGLRenderWindow> window_;
   vtkSmartPointer<vtkRenderer> renderer_;
