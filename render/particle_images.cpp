@@ -37,6 +37,8 @@ const std::vector<ColourQuantity>& colour_quantities() {
       {"radius", "radius [d]", false, [](const Snapshot& s, std::size_t i) { return s.radius[i]; }},
       {"height", "z [d]", false,
        [](const Snapshot& s, std::size_t i) { return s.position[i].z(); }},
+      {"id", "id", false,
+       [](const Snapshot& s, std::size_t i) { return static_cast<double>(s.id[i]); }},
   };
   return q;
 }
