@@ -46,6 +46,9 @@ httplib::Server::Handler guarded(httplib::Server::Handler h) {
       send_error(res, 400, e.what());
     } catch (const RenderInputError& e) {
       send_error(res, 404, e.what());
+    } catch (const json::exception& e) {
+      // A request body of an unexpected shape that got past the checks.
+      send_error(res, 400, e.what());
     } catch (const std::exception& e) {
       std::cerr << "hopper serve: " << req.method << " " << req.path << ": " << e.what() << "\n";
       send_error(res, 500, e.what());
@@ -159,10 +162,25 @@ void HttpServer::Impl::render_file(const Request& req, Response& res, RenderWork
       std::future_status::ready) {
     throw ServiceError(503, "still rendering " + kind + " of run " + run->id + "; try again");
   }
-  const fs::path path = done.get();  // rethrows RenderInputError: 404
+  fs::path path;
+  try {
+    path = done.get();  // rethrows RenderInputError: 404
+  } catch (const RenderInputError&) {
+    throw;
+  } catch (const ServiceError&) {
+    throw;
+  } catch (const std::exception& e) {
+    // As for /frames: a run that has just started may have files not yet readable.
+    const std::string state = run->status().state;
+    if (state == "finished" || state == "failed" || state == "stopped") throw;
+    throw ServiceError(404, std::string("nothing to draw from yet: ") + e.what());
+  }
+  // The run may be deleted between the drawing and here: open the file under the files lock
+  // (the open descriptor stays valid after that).
+  std::shared_lock<std::shared_mutex> files(run->files_mutex);
+  if (run->deleted) throw ServiceError(404, "run " + run->id + " was deleted");
   if (!is_inside(path, run->dir)) throw ServiceError(500, "a rendered file outside its run");
-  const std::string rel = fs::relative(path, run->dir).generic_string();
-  res.set_header("X-Hopper-File", rel);
+  res.set_header("X-Hopper-File", path.lexically_relative(run->dir).generic_string());
   serve_file(res, path, content_type,
              what == RenderWorker::What::Image
                  ? "inline; filename=\"" + run->id + "-" + path.filename().string() + "\""
@@ -256,7 +274,20 @@ void HttpServer::Impl::routes() {
              std::shared_ptr<Run> run = runs.get(req.matches[1]);
              std::shared_lock<std::shared_mutex> files(run->files_mutex);
              if (run->deleted) throw ServiceError(404, "run " + run->id + " was deleted");
-             const RunFrames f = list_run_frames(run->dir);
+             RunFrames f;
+             std::string note;
+             try {
+               f = list_run_frames(run->dir);
+             } catch (const RenderInputError&) {
+               throw;
+             } catch (const std::exception& e) {
+               // A run that has just started has a snapshots.h5 before its first snapshot is
+               // complete; what is stored shows at the next poll. A run that ended has no
+               // such excuse.
+               const std::string state = run->status().state;
+               if (state == "finished" || state == "failed" || state == "stopped") throw;
+               note = e.what();
+             }
              json images = json::object();
              for (const auto& kv : f.images) images[kv.first] = kv.second;
              json present = json::object();
@@ -266,13 +297,14 @@ void HttpServer::Impl::routes() {
                const auto size = fs::file_size(fs::path(run->dir) / name, ec);
                if (!ec) present[name] = size;
              }
-             send_json(res, 200,
-                       {{"id", run->id},
-                        {"snapshots", f.snapshots},
-                        {"fields", f.fields},
-                        {"images", images},
-                        {"image_kinds", image_kinds()},
-                        {"files", present}});
+             json out = {{"id", run->id},
+                         {"snapshots", f.snapshots},
+                         {"fields", f.fields},
+                         {"images", images},
+                         {"image_kinds", image_kinds()},
+                         {"files", present}};
+             if (!note.empty()) out["note"] = note;
+             send_json(res, 200, out);
            }));
 
   http.Get(R"(/api/runs/([^/]+)/images/([^/]+)\.png)",
