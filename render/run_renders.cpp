@@ -183,10 +183,25 @@ std::string fields_file(const std::string& run_dir) {
   return (fs::path(run_dir) / "fields.h5").string();
 }
 
+// The snapshots on the run's discharge clock, in order of time. Before the orifice opens a
+// snapshot's discharge time is its time since the start (SPEC.md), so once it has opened the
+// fill and settle snapshots would collide with the discharge's (a settle snapshot at t = 10
+// against the discharge's 10): they are left out, and discharge time T and "the latest" always
+// mean the discharge. The clock of a snapshot is its offset, time - discharge_time: 0 before
+// the opening, the opening time after it.
 std::vector<SnapshotInfo> stored_snapshots(const std::string& run_dir) {
   const std::string p = snapshots_file(run_dir);
   if (!fs::exists(p)) return {};
-  return list_snapshots(p);
+  std::vector<SnapshotInfo> all = list_snapshots(p);
+  double offset = 0;
+  for (const SnapshotInfo& i : all) offset = std::max(offset, i.time - i.discharge_time);
+  std::vector<SnapshotInfo> out;
+  for (const SnapshotInfo& i : all) {
+    if (i.time - i.discharge_time >= offset - 1e-6) out.push_back(i);
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const SnapshotInfo& a, const SnapshotInfo& b) { return a.time < b.time; });
+  return out;
 }
 
 std::vector<FieldFrameInfo> stored_fields(const std::string& run_dir) {

@@ -119,6 +119,31 @@ TEST(RunRenders, EnsureRunImageRendersOnceAtTheNearestStoredTime) {
   EXPECT_EQ(frames.images.at("stress_zz"), (std::vector<double>{10}));
 }
 
+// A run that settled before it opened its orifice: the settle snapshots carry their time since
+// the start as discharge time (SPEC.md) and must not be taken for the discharge's.
+TEST(RunRenders, SnapshotsBeforeTheOpeningAreNotTakenForTheDischarge) {
+  test::TempDir dir("hopper_run_renders");
+  make_run_dir(dir.path());
+  {
+    SnapshotWriter w((dir.path() / "snapshots.h5").string());  // replaces the file
+    const double opened = 12;
+    for (double t : {0.0, 5.0, 10.0, 12.0, 17.0}) {
+      Snapshot s = test::synthetic_snapshot();
+      s.time = t;
+      s.discharge_time = t >= opened ? t - opened : t;
+      w.append(s);
+    }
+  }
+  const std::string run = dir.path().string();
+  const RunFrames frames = list_run_frames(run);
+  EXPECT_EQ(frames.snapshots, (std::vector<double>{0, 5}));  // discharge times 0 and 5 only
+  // Latest: discharge time 5 (t = 17), not the settle snapshot at t = 10.
+  EXPECT_EQ(fs::path(ensure_run_image(run, "particles", std::nullopt)).filename(),
+            "particles_5.png");
+  // T = 9: nearest on the discharge clock is 5, not the settle snapshot at 10.
+  EXPECT_EQ(fs::path(ensure_run_vtu(run, "particles", 9.0)).filename(), "particles_5.vtu");
+}
+
 TEST(RunRenders, MissingInputsAreInputErrors) {
   test::TempDir dir("hopper_run_renders");
   const std::string run = dir.path().string();
