@@ -36,7 +36,7 @@ const char* kUsage =
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
     "               [--max-runs N] [--max-particles N] [--max-body BYTES] [--threads K]\n"
-    "               [--scenes DIR] [--web DIR] [--http-threads N]\n"
+    "               [--scenes DIR] [--web DIR] [--http-threads N] [--start PRESET]\n"
     "exit codes: 0 done, 2 invalid scene or usage, 3 numerical failure\n";
 
 std::atomic<bool> g_stop{false};
@@ -179,6 +179,16 @@ int cmd_serve(const hopper::Args& a) {
   std::cerr << "hopper serve: listening on " << opt.host << ":" << port << "; runs in "
             << opt.runs.data_dir << " (" << server.runs().list().size() << " found), presets from "
             << opt.runs.scenes_dir << "\n";
+  // --start PRESET: a first run of that preset, queued as POST /api/runs would.
+  if (const std::string preset = a.get("start", ""); !preset.empty()) {
+    try {
+      const std::string id = server.runs().create({{"preset", preset}});
+      std::cerr << "hopper serve: started run " << id << " of preset " << preset << "\n";
+    } catch (const hopper::server::ServiceError& e) {
+      server.stop();
+      throw hopper::UsageError(std::string("--start ") + preset + ": " + e.what());
+    }
+  }
   std::cerr << "open http://" << (opt.host == "0.0.0.0" ? std::string("127.0.0.1") : opt.host)
             << ":" << port << "/\n";
   while (!g_stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -222,7 +232,7 @@ int main(int argc, char** argv) {
     const hopper::Args a = hopper::parse_args(
         argc, argv,
         {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
-         "web", "scenes", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
+         "web", "scenes", "start", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
          "http-threads"},
         {"effects", "averaging", "help"});
     if (a.command == "run") return cmd_run(a);

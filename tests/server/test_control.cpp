@@ -214,5 +214,46 @@ TEST(Control, SigtermStopsTheServiceCleanly) {
   expect_complete_csv(dir.path() / "runs" / id / "series.csv");
 }
 
+// --start PRESET (what scripts/run.sh passes on a first start): the service comes up with a run
+// of that preset going; an unknown preset is a usage error (exit 2) that names it.
+TEST(Control, StartQueuesARunOfThePreset) {
+  TempDir dir("hopper_serve_start");
+  const pid_t pid = spawn_hopper({"serve", "--port", "0", "--data", (dir.path() / "runs").string(),
+                                  "--threads", "1", "--start", "hopper-small"},
+                                 dir.path());
+  ASSERT_GT(pid, 0);
+  int port = -1;
+  const std::regex open_line(R"(open http://127\.0\.0\.1:(\d+)/)");
+  eventually([&] {
+    std::smatch m;
+    const std::string err = slurp(dir.path() / "stderr.txt");
+    if (std::regex_search(err, m, open_line)) port = std::stoi(m[1]);
+    return port > 0;
+  }, 20s);
+  if (port <= 0) {
+    ::kill(pid, SIGKILL);
+    wait_for(pid, dir.path());
+    FAIL() << "no 'open http://...' line: " << slurp(dir.path() / "stderr.txt");
+  }
+  httplib::Client c("127.0.0.1", port);
+  const auto res = c.Get("/api/runs");
+  ::kill(pid, SIGTERM);
+  const Process p = wait_for(pid, dir.path());
+  ASSERT_TRUE(res);
+  const nlohmann::json runs = nlohmann::json::parse(res->body);
+  ASSERT_EQ(runs.size(), 1u) << res->body;
+  EXPECT_EQ(runs[0].value("name", ""), "hopper-small");
+  EXPECT_EQ(p.exit_code, 0) << p.err;
+
+  TempDir bad("hopper_serve_start_bad");
+  const pid_t q = spawn_hopper({"serve", "--port", "0", "--data", (bad.path() / "runs").string(),
+                                "--start", "no-such-preset"},
+                               bad.path());
+  ASSERT_GT(q, 0);
+  const Process r = wait_for(q, bad.path());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("no-such-preset"), std::string::npos) << r.err;
+}
+
 }  // namespace
 }  // namespace hopper::test
