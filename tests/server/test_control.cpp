@@ -181,25 +181,33 @@ TEST(Control, RestartKeepsRunsAndMarksTheInterruptedStopped) {
 
 // `hopper serve` as a process: prints where to go, serves, and on SIGTERM stops its run and
 // exits 0 with the run's files complete.
+// The port a `hopper serve` process started by spawn_hopper listens on, from its "open
+// http://..." line (up to 20 s); -1, the process killed and a failure recorded, if none came.
+int listening_port(pid_t pid, const std::filesystem::path& dir) {
+  int port = -1;
+  const std::regex open_line(R"(open http://127\.0\.0\.1:(\d+)/)");
+  eventually([&] {
+    std::smatch m;
+    const std::string err = slurp(dir / "stderr.txt");
+    if (std::regex_search(err, m, open_line)) port = std::stoi(m[1]);
+    return port > 0;
+  }, 20s);
+  if (port <= 0) {
+    ::kill(pid, SIGKILL);
+    wait_for(pid, dir);
+    ADD_FAILURE() << "no 'open http://...' line: " << slurp(dir / "stderr.txt");
+  }
+  return port;
+}
+
 TEST(Control, SigtermStopsTheServiceCleanly) {
   TempDir dir("hopper_serve_proc");
   const pid_t pid = spawn_hopper({"serve", "--port", "0", "--data", (dir.path() / "runs").string(),
                                   "--threads", "1"},
                                  dir.path());
   ASSERT_GT(pid, 0);
-  int port = -1;
-  const std::regex open_line(R"(open http://127\.0\.0\.1:(\d+)/)");
-  eventually([&] {
-    std::smatch m;
-    const std::string err = slurp(dir.path() / "stderr.txt");
-    if (std::regex_search(err, m, open_line)) port = std::stoi(m[1]);
-    return port > 0;
-  }, 20s);
-  if (port <= 0) {
-    ::kill(pid, SIGKILL);
-    wait_for(pid, dir.path());
-    FAIL() << "no 'open http://...' line: " << slurp(dir.path() / "stderr.txt");
-  }
+  const int port = listening_port(pid, dir.path());
+  ASSERT_GT(port, 0);
   httplib::Client c("127.0.0.1", port);
   const std::string id = create_run(c, long_scene());
   const bool running =
@@ -222,19 +230,8 @@ TEST(Control, StartQueuesARunOfThePreset) {
                                   "--threads", "1", "--start", "hopper-small"},
                                  dir.path());
   ASSERT_GT(pid, 0);
-  int port = -1;
-  const std::regex open_line(R"(open http://127\.0\.0\.1:(\d+)/)");
-  eventually([&] {
-    std::smatch m;
-    const std::string err = slurp(dir.path() / "stderr.txt");
-    if (std::regex_search(err, m, open_line)) port = std::stoi(m[1]);
-    return port > 0;
-  }, 20s);
-  if (port <= 0) {
-    ::kill(pid, SIGKILL);
-    wait_for(pid, dir.path());
-    FAIL() << "no 'open http://...' line: " << slurp(dir.path() / "stderr.txt");
-  }
+  const int port = listening_port(pid, dir.path());
+  ASSERT_GT(port, 0);
   httplib::Client c("127.0.0.1", port);
   const auto res = c.Get("/api/runs");
   ::kill(pid, SIGTERM);
