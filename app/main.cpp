@@ -175,19 +175,23 @@ int cmd_serve(const hopper::Args& a) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   hopper::server::HttpServer server(opt);
+  // --start PRESET: a first run of that preset, queued as POST /api/runs would; checked before
+  // the server binds, so a bad preset ends here with nothing started.
+  std::string started;
+  if (const std::string preset = a.get("start", ""); !preset.empty()) {
+    try {
+      started = server.runs().create({{"preset", preset}});
+    } catch (const hopper::server::ServiceError& e) {
+      throw hopper::UsageError(std::string("--start ") + preset + ": " + e.what());
+    }
+  }
   const int port = server.start();
   std::cerr << "hopper serve: listening on " << opt.host << ":" << port << "; runs in "
             << opt.runs.data_dir << " (" << server.runs().list().size() << " found), presets from "
             << opt.runs.scenes_dir << "\n";
-  // --start PRESET: a first run of that preset, queued as POST /api/runs would.
-  if (const std::string preset = a.get("start", ""); !preset.empty()) {
-    try {
-      const std::string id = server.runs().create({{"preset", preset}});
-      std::cerr << "hopper serve: started run " << id << " of preset " << preset << "\n";
-    } catch (const hopper::server::ServiceError& e) {
-      server.stop();
-      throw hopper::UsageError(std::string("--start ") + preset + ": " + e.what());
-    }
+  if (!started.empty()) {
+    std::cerr << "hopper serve: started run " << started << " of preset " << a.get("start", "")
+              << "\n";
   }
   std::cerr << "open http://" << (opt.host == "0.0.0.0" ? std::string("127.0.0.1") : opt.host)
             << ":" << port << "/\n";

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <chrono>
 #include <mutex>
 #include <shared_mutex>
 #include <thread>
@@ -370,6 +371,13 @@ int HttpServer::start() {
   }
   s.http.widen_backlog();
   s.listener = std::thread([&s] { s.http.listen_after_bind(); });
+  // httplib's stop() does nothing until the listening loop has begun (it tests is_running), so
+  // a stop right after start (a signal at once, a test) would leave the loop running and the
+  // join in stop() waiting forever: return only once it listens.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!s.http.is_running() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
   return s.port;
 }
 
