@@ -15,6 +15,14 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
+// The exponent of the S_B kernels (eq. 24, 25) at |s| < L, by logs so that it stays finite up
+// to the support's edge: -y^2/2 - log((L - s)/L) - log((L + s)/L), y = log((L + s)/(L - s)).
+double sb_exponent(double s, double L) {
+  const double a = L - s, b = L + s;
+  const double y = std::log1p(2 * s / a);
+  return -0.5 * y * y - std::log(a / L) - std::log(b / L);
+}
+
 // Line integrals and the S_B table ignore the kernel where it is below this fraction of its peak:
 // an absolute error of at most kTail g(0) |b - a| per segment.
 constexpr double kTail = 1e-16;
@@ -492,9 +500,7 @@ double SpatialKernel::operator()(double s) const {
   switch (kind_) {
     case KernelKind::SB: {
       // eq. 25 through logs: the exponent reaches -inf faster than 1/(L^2 - s^2) grows.
-      const double L = width_, a = L - s, b = L + s;
-      const double y = std::log1p(2 * s / a);
-      const double e = -0.5 * y * y - std::log(a / L) - std::log(b / L);
+      const double L = width_, e = sb_exponent(s, L);
       return e < -700 ? 0 : norm_ / (4 * kPi * L * L * L) * std::exp(e);
     }
     case KernelKind::Gaussian:
@@ -570,9 +576,7 @@ double TemporalKernel::operator()(double s) const {
   switch (kind_) {
     case KernelKind::SB: {
       // eq. 24; f ds is the standard normal density in y = log((L+s)/(L-s)).
-      const double L = width_, a = L - s, b = L + s;
-      const double y = std::log1p(2 * s / a);
-      const double e = -0.5 * y * y - std::log(a / L) - std::log(b / L);
+      const double L = width_, e = sb_exponent(s, L);
       return e < -700 ? 0 : norm_ * 2 / L * std::exp(e);
     }
     case KernelKind::Gaussian:

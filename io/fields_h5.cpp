@@ -136,10 +136,7 @@ bool complete(const H5::H5File& file, const std::string& key, std::size_t nz, st
   }
 }
 
-struct Keys {
-  std::vector<std::string> complete;  // in order of writing
-  std::string incomplete;             // the last key, when its frame is not complete
-};
+using Keys = h5::Keys;
 
 FieldsGrid read_grid(const H5::H5File& file, const std::string& path) {
   if (!file.nameExists("grid") || !file.nameExists("frames")) {
@@ -150,14 +147,10 @@ FieldsGrid read_grid(const H5::H5File& file, const std::string& path) {
 }
 
 Keys frame_keys(const H5::H5File& file, const std::string& path, const FieldsGrid& grid) {
-  Keys keys;
-  keys.complete = h5::sorted_keys(file.openGroup("frames"), path, "/frames");
-  if (!keys.complete.empty() &&
-      !complete(file, keys.complete.back(), grid.z.size(), grid.r.size())) {
-    keys.incomplete = std::move(keys.complete.back());
-    keys.complete.pop_back();
-  }
-  return keys;
+  return h5::keys_checking_last(file.openGroup("frames"), path, "/frames",
+                                [&](const std::string& key) {
+                                  return complete(file, key, grid.z.size(), grid.r.size());
+                                });
 }
 
 }  // namespace

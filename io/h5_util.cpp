@@ -160,4 +160,15 @@ std::string read_string_attribute(const H5::H5Object& o, const std::string& path
   return v;
 }
 
+Keys keys_checking_last(const H5::Group& g, const std::string& path, const std::string& where,
+                        const std::function<bool(const std::string&)>& is_complete) {
+  Keys keys;
+  keys.complete = sorted_keys(g, path, where);
+  if (!keys.complete.empty() && !is_complete(keys.complete.back())) {
+    keys.incomplete = std::move(keys.complete.back());
+    keys.complete.pop_back();
+  }
+  return keys;
+}
+
 }  // namespace hopper::h5

@@ -7,6 +7,7 @@
 #include <H5Cpp.h>
 
 #include <chrono>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,15 @@ std::string key_of(int index);
 // by name. Throws std::runtime_error naming the file and `where`.
 std::vector<std::string> sorted_keys(const H5::Group& g, const std::string& path,
                                      const std::string& where);
+
+// The keys of a group of records appended one by one (snapshots, frames), in order of writing,
+// with the last set apart when `is_complete` says a killed writer left it part-written.
+struct Keys {
+  std::vector<std::string> complete;  // in order of writing
+  std::string incomplete;             // the last key, when its record is not complete
+};
+Keys keys_checking_last(const H5::Group& g, const std::string& path, const std::string& where,
+                        const std::function<bool(const std::string&)>& is_complete);
 
 // Whether a key names a direct child (no '/', not "." or "..").
 bool valid_key(const std::string& key);

@@ -192,22 +192,14 @@ bool complete(const H5::H5File& file, const std::string& key) {
   }
 }
 
-struct Keys {
-  std::vector<std::string> complete;  // in order of writing
-  std::string incomplete;             // the last key, when its snapshot is not complete
-};
+using Keys = h5::Keys;
 
 // Snapshot keys in the file, in order of writing (h5::sorted_keys). A last snapshot left
 // incomplete by a killed writer is set apart.
 Keys snapshot_keys(const H5::H5File& file, const std::string& path) {
   if (!file.nameExists("snapshots")) fail(path, "not a snapshots file: no /snapshots group");
-  Keys keys;
-  keys.complete = h5::sorted_keys(file.openGroup("snapshots"), path, "/snapshots");
-  if (!keys.complete.empty() && !complete(file, keys.complete.back())) {
-    keys.incomplete = std::move(keys.complete.back());
-    keys.complete.pop_back();
-  }
-  return keys;
+  return h5::keys_checking_last(file.openGroup("snapshots"), path, "/snapshots",
+                                [&](const std::string& key) { return complete(file, key); });
 }
 
 std::string no_snapshot_message(const std::string& key, const Keys& keys) {
