@@ -60,6 +60,7 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   for (std::int64_t id : p.id) max_id = std::max(max_id, id);
   std::vector<std::int64_t>& old_index = list.scratch.old_index;
   old_index.assign(static_cast<std::size_t>(max_id + 1), -1);
+#pragma omp parallel for num_threads(threads) schedule(static)
   for (std::size_t k = 0; k < n_old; ++k) old_index[p.id[k]] = static_cast<std::int64_t>(k);
 
   // (1) keep the particles above removal_z, (2) in cell order (a stable counting sort, so the
@@ -84,10 +85,11 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
     std::vector<std::uint32_t>& cell_of = list.scratch.cell_of;
     cell_of.resize(kept.size());
     cell_start.assign(n_cells + 1, 0);
+#pragma omp parallel for num_threads(threads) schedule(static)
     for (std::size_t a = 0; a < kept.size(); ++a) {
       cell_of[a] = static_cast<std::uint32_t>(grid.index(p.x[kept[a]]));
-      ++cell_start[cell_of[a] + 1];
     }
+    for (std::size_t a = 0; a < kept.size(); ++a) ++cell_start[cell_of[a] + 1];
     for (std::size_t c = 0; c < n_cells; ++c) cell_start[c + 1] += cell_start[c];
     std::vector<std::uint32_t>& fill = list.scratch.fill;
     fill.assign(cell_start.begin(), cell_start.end() - 1);
@@ -136,13 +138,14 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   std::vector<std::uint32_t>& new_j = list.j;
   std::vector<ContactHistory>& new_hist = list.history;
   new_j.resize(new_start[n]);
-  new_hist.assign(new_start[n], ContactHistory{});
+  new_hist.resize(new_start[n]);
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t k = new_start[i];
     for_each_candidate(i, [&](std::uint32_t jj) { new_j[k++] = jj; });
     // Entries of one row are sorted by j so the list does not depend on cell visiting order.
     std::sort(new_j.begin() + new_start[i], new_j.begin() + new_start[i + 1]);
+    for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e) new_hist[e] = ContactHistory{};
     // (4) carry histories over: look the pair up in the old row of its lower old index.
     if (prev.start.empty()) continue;
     for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e) {
@@ -162,7 +165,14 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
       }
     }
   }
-  list.touching.assign(list.j.size(), 0);
+  const std::size_t entries = list.j.size();
+  list.touching.resize(entries);
+  list.slot.resize(entries);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::size_t e = 0; e < entries; ++e) {
+    list.touching[e] = 0;
+    list.slot[e] = NeighborList::Slot{Vec3::Zero(), Vec3::Zero()};
+  }
 
   // (5) the transpose.
   list.in_start.assign(n + 1, 0);
@@ -176,9 +186,10 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
     list.in_pos[e] = fill[list.j[e]]++;
     list.in_entry[list.in_pos[e]] = e;
   }
-  list.slot.assign(list.j.size(), NeighborList::Slot{Vec3::Zero(), Vec3::Zero()});
 
-  list.x_ref = p.x;
+  list.x_ref.resize(n);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::size_t i = 0; i < n; ++i) list.x_ref[i] = p.x[i];
   ++list.builds;
   return result;
 }

@@ -8,7 +8,10 @@
 #include <sstream>
 #include <utility>
 
+#include <omp.h>
+
 #include "sim/contact/contact_law.hpp"
+#include "sim/pair_batch.hpp"
 #include "sim/sources.hpp"
 
 namespace hopper {
@@ -18,8 +21,6 @@ namespace {
 // A particle faster than this has been shot out by a contact integrated with too large a step
 // (free fall from 5000 d would be needed) [sqrt(g d)].
 constexpr double kSpeedLimit = 100.0;
-// Overlaps beyond this fraction of the smaller radius are outside what Hertz contact means.
-constexpr double kOverlapLimit = 0.5;
 // How often the total energy is checked for growth [sqrt(d/g)].
 constexpr double kEnergyCheckInterval = 0.1;
 
@@ -129,33 +130,47 @@ void Simulation::rebuild() {
   }
   RebuildResult r = rebuild_neighbor_list(p_, list_, removal_z_, threads_);
   discharged_ += r.removed;
+  // The per-particle wall arrays follow the new storage order (into buffers kept between
+  // builds, so a rebuild allocates nothing once sizes have settled).
+  const std::size_t m = r.order.size();
   if (nw > 0) {
-    std::vector<ContactHistory> h(r.order.size() * nw);
-    std::vector<ContactForce> f(r.order.size() * nw);
-    std::vector<std::uint8_t> t(r.order.size() * nw);
-    for (std::size_t k = 0; k < r.order.size(); ++k)
+    wall_scratch_hist_.resize(m * nw);
+    wall_scratch_force_.resize(m * nw);
+    wall_scratch_touch_.resize(m * nw);
+#pragma omp parallel for num_threads(threads_) schedule(static)
+    for (std::size_t k = 0; k < m; ++k) {
       for (std::size_t w = 0; w < nw; ++w) {
-        h[k * nw + w] = wall_hist_[r.order[k] * nw + w];
-        f[k * nw + w] = wall_force_[r.order[k] * nw + w];
-        t[k * nw + w] = wall_touch_[r.order[k] * nw + w];
+        wall_scratch_hist_[k * nw + w] = wall_hist_[r.order[k] * nw + w];
+        wall_scratch_force_[k * nw + w] = wall_force_[r.order[k] * nw + w];
+        wall_scratch_touch_[k * nw + w] = wall_touch_[r.order[k] * nw + w];
       }
-    wall_hist_.swap(h);
-    wall_force_.swap(f);
-    wall_touch_.swap(t);
+    }
+    wall_hist_.swap(wall_scratch_hist_);
+    wall_force_.swap(wall_scratch_force_);
+    wall_touch_.swap(wall_scratch_touch_);
   }
   // The particles each wall can reach before the next build (sorted, so the wall kernels
-  // visit them in storage order).
+  // visit them in storage order): flagged in parallel, listed in order.
   wall_near_.resize(nw);
+  wall_scratch_touch_.resize(m * nw);
+  std::uint8_t* near_flag = wall_scratch_touch_.data();
+#pragma omp parallel for num_threads(threads_) schedule(static)
+  for (std::size_t i = 0; i < m; ++i) {
+    for (std::size_t w = 0; w < nw; ++w) {
+      near_flag[i * nw + w] =
+          (wall_touch_[i * nw + w] || walls_[w].near(p_.x[i], p_.radius[i], list_.skin)) ? 1 : 0;
+    }
+  }
   for (std::size_t w = 0; w < nw; ++w) {
     wall_near_[w].clear();
-    for (std::size_t i = 0; i < p_.size(); ++i) {
-      if (walls_[w].near(p_.x[i], p_.radius[i], list_.skin) || wall_touch_[i * nw + w]) {
-        wall_near_[w].push_back(static_cast<std::uint32_t>(i));
-      }
+    for (std::size_t i = 0; i < m; ++i) {
+      if (near_flag[i * nw + w]) wall_near_[w].push_back(static_cast<std::uint32_t>(i));
     }
   }
   // Entries whose history was carried over were touching at the last evaluation.
-  for (std::size_t k = 0; k < list_.entries(); ++k) {
+  const std::size_t entries = list_.entries();
+#pragma omp parallel for num_threads(threads_) schedule(static)
+  for (std::size_t k = 0; k < entries; ++k) {
     const ContactHistory& h = list_.history[k];
     if (h.xi.squaredNorm() > 0 || h.delta_ref > 0) list_.touching[k] = 1;
   }
@@ -190,23 +205,9 @@ void Simulation::mark_initial_overlaps() {
 }
 
 inline ContactGeometry Simulation::pair_geometry(std::size_t i, std::size_t j, const Vec3& n,
-                                          double dist) const {
-  ContactGeometry g;
-  const double ri = p_.radius[i], rj = p_.radius[j];
-  g.n = n;
-  g.delta = ri + rj - dist;
-  // R* = ri rj / (ri + rj) and m* = mi mj / (mi + mj) with one division.
-  const double mi = p_.mass[i], mj = p_.mass[j];
-  const double inv = 1.0 / ((ri + rj) * (mi + mj));
-  g.r_star = ri * rj * (mi + mj) * inv;
-  g.m_star = mi * mj * (ri + rj) * inv;
-  // The contact point is the middle of the overlap.
-  g.arm_i = ri - 0.5 * g.delta;
-  g.arm_j = rj - 0.5 * g.delta;
-  // v_ij = v_i - v_j + w_i x C_ij - w_j x C_ji with C_ij = -arm_i n, C_ji = +arm_j n (eq. 4).
-  g.v_rel = p_.v[i] - p_.v[j] - (g.arm_i * p_.w[i] + g.arm_j * p_.w[j]).cross(n);
-  g.w_rel = p_.w[i] - p_.w[j];
-  return g;
+                                                 double dist) const {
+  return pair_contact_geometry(n, dist, p_.radius[i], p_.radius[j], p_.mass[i], p_.mass[j],
+                               Vec3(p_.v[i] - p_.v[j]), p_.w[i], p_.w[j]);
 }
 
 template <class F>
@@ -214,52 +215,94 @@ void Simulation::pair_kernel() {
   const std::size_t n = p_.size();
   const double dt = dt_;
   NeighborList& L = list_;
+  if (batches_.size() < static_cast<std::size_t>(threads_)) batches_.resize(threads_);
+  // Local views: the batch's stores cannot then make the compiler reload them.
+  const Vec3* __restrict x = p_.x.data();
+  const Vec3* __restrict v = p_.v.data();
+  const Vec3* __restrict w = p_.w.data();
+  const double* __restrict radius = p_.radius.data();
+  const double* __restrict mass = p_.mass.data();
+  ContactHistory* __restrict history = L.history.data();
+  std::uint8_t* __restrict touching = L.touching.data();
   std::int64_t wi = -1, wj = -1;
 #pragma omp parallel num_threads(threads_)
   {
     std::int64_t t_wi = -1, t_wj = -1;
+    PairBatch& b = batches_[static_cast<std::size_t>(omp_get_thread_num())];
+    b.count = 0;
+    // Phases 2 and 3 (sim/pair_batch.hpp): evaluate the batch, then write each result to its
+    // entry and sum it into its row, in the row's order.
+    const auto flush = [&] {
+      b.evaluate<F::friction, F::normal_damping, F::tangential_damping, F::rolling>(pair_params_,
+                                                                                    dt);
+      for (int c = 0; c < b.count; ++c) {
+        const std::uint32_t k = b.entry[c], i = b.row[c];
+        if (b.ok[c] == 0.0) [[unlikely]] {
+          if (t_wi < 0) {  // the first in this thread's rows; reported after the step
+            t_wi = i;
+            t_wj = L.j[k];
+          }
+          continue;
+        }
+        const Vec3 f(b.fx[c], b.fy[c], b.fz[c]);
+        history[k].xi = Vec3(b.hx[c], b.hy[c], b.hz[c]);
+        history[k].delta_ref = b.href[c];
+        L.slot[L.in_pos[k]] = NeighborList::Slot{f, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
+        touching[k] = 1;
+        p_.f[i] += f;
+        p_.t[i] += Vec3(b.tix[c], b.tiy[c], b.tiz[c]);
+      }
+      b.count = 0;
+    };
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 xi = p_.x[i];
-      const double ri = p_.radius[i];
-      // The row's contributions to i are summed here (the row belongs to this iteration);
-      // j's side is gathered afterwards from the slots.
-      Vec3 f_i = Vec3::Zero(), t_i = Vec3::Zero();
-      for (std::uint32_t k = L.start[i]; k < L.start[i + 1]; ++k) {
-        const std::uint32_t j = L.j[k];
-        const Vec3 d = xi - p_.x[j];
-        const double sum = ri + p_.radius[j];
-        const double d2 = d.squaredNorm();
-        if (d2 >= sum * sum) {
-          if (L.touching[k]) {
-            L.touching[k] = 0;
-            L.history[k] = ContactHistory{};
+      const Vec3 x_i = x[i];
+      const double r_i = radius[i];
+      // The row's contributions to i are summed by the scatter (the row belongs to this
+      // iteration); j's side is gathered afterwards from the slots.
+      p_.f[i] = Vec3::Zero();
+      p_.t[i] = Vec3::Zero();
+      // Phase 1: select the touching entries of the row, in as many pieces as the batch has
+      // room for. Half the entries touch, at random: the selection is a conditional
+      // increment, not a branch, and the inputs are copied for the selected entries only.
+      std::uint32_t k = L.start[i];
+      const std::uint32_t end = L.start[i + 1];
+      while (k < end) {
+        if (b.full()) flush();
+        const std::uint32_t stop =
+            std::min<std::uint32_t>(end, k + static_cast<std::uint32_t>(PairBatch::kCapacity - b.count));
+        int c = b.count;
+        for (; k < stop; ++k) {
+          const std::uint32_t j = L.j[k];
+          const double sum = r_i + radius[j];
+          const bool touch = (x_i - x[j]).squaredNorm() < sum * sum;
+          b.entry[c] = k;
+          c += touch ? 1 : 0;
+          if (!touch && touching[k]) [[unlikely]] {  // the contact has just ended
+            touching[k] = 0;
+            history[k] = ContactHistory{};
             L.slot[L.in_pos[k]] = NeighborList::Slot{Vec3::Zero(), Vec3::Zero()};
           }
-          continue;
         }
-        const double dist = std::sqrt(d2);
-        // The part of an initial overlap still being released is not a sign of trouble.
-        if (!(sum - dist - L.history[k].delta_ref <= kOverlapLimit * std::min(ri, p_.radius[j])) ||
-            !(dist > 1e-9 * sum)) [[unlikely]] {
-          if (t_wi < 0) {  // the first in this thread's rows; reported after the step
-            t_wi = static_cast<std::int64_t>(i);
-            t_wj = j;
-          }
-          continue;
+        for (int q = b.count; q < c; ++q) {
+          const std::uint32_t e = b.entry[q], j = L.j[e];
+          const Vec3 d = x_i - x[j];
+          const Vec3 dv = v[i] - v[j];
+          const Vec3& w_i = w[i];
+          const Vec3& w_j = w[j];
+          const ContactHistory& h = history[e];
+          b.dx[q] = d.x(), b.dy[q] = d.y(), b.dz[q] = d.z(), b.d2[q] = d.squaredNorm();
+          b.ri[q] = r_i, b.rj[q] = radius[j], b.mi[q] = mass[i], b.mj[q] = mass[j];
+          b.dvx[q] = dv.x(), b.dvy[q] = dv.y(), b.dvz[q] = dv.z();
+          b.wix[q] = w_i.x(), b.wiy[q] = w_i.y(), b.wiz[q] = w_i.z();
+          b.wjx[q] = w_j.x(), b.wjy[q] = w_j.y(), b.wjz[q] = w_j.z();
+          b.hx[q] = h.xi.x(), b.hy[q] = h.xi.y(), b.hz[q] = h.xi.z(), b.href[q] = h.delta_ref;
+          b.row[q] = static_cast<std::uint32_t>(i);
         }
-        const ContactGeometry g = pair_geometry(i, j, d * (1.0 / dist), dist);
-        const ContactForce c = contact_force<F::friction, F::normal_damping,
-                                             F::tangential_damping, F::rolling>(
-            pair_params_, g, L.history[k], dt);
-        L.slot[L.in_pos[k]] = NeighborList::Slot{c.force, c.torque_j};
-        L.touching[k] = 1;
-        f_i += c.force;
-        t_i += c.torque_i;
+        b.count = c;
       }
-      p_.f[i] = f_i;
-      p_.t[i] = t_i;
     }
+    flush();
 #pragma omp critical
     {
       if (t_wi >= 0 && (wi < 0 || t_wi < wi)) {

@@ -24,6 +24,7 @@
 #include "sim/contact/contact_params.hpp"
 #include "sim/effects.hpp"
 #include "sim/neighbor_list.hpp"
+#include "sim/pair_batch.hpp"
 #include "sim/particles.hpp"
 #include "sim/scene.hpp"
 #include "sim/snapshot.hpp"
@@ -143,6 +144,12 @@ class Simulation {
   std::vector<std::uint8_t> wall_touch_;
   // Per wall: the particles near enough to touch it before the next list build.
   std::vector<std::vector<std::uint32_t>> wall_near_;
+  // Scratch for rebuild(): the wall arrays in the new order, and the near flags.
+  std::vector<ContactHistory> wall_scratch_hist_;
+  std::vector<ContactForce> wall_scratch_force_;
+  std::vector<std::uint8_t> wall_scratch_touch_;
+  // Per thread: the pair contacts being evaluated (sim/pair_batch.hpp).
+  std::vector<PairBatch> batches_;
 
   double time_ = 0;
   std::int64_t steps_ = 0;

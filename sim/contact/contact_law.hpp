@@ -24,36 +24,39 @@ inline constexpr double kOverlapReleaseSpeed = 0.1;
 // Overlap of an initial contact kept as it is; the excess is released gradually [R*].
 inline constexpr double kInitialOverlapKept = 0.01;
 
-template <bool Friction, bool NormalDamping, bool TangentialDamping, bool Rolling>
-[[gnu::always_inline]] inline ContactForce contact_force(const ContactParams& p, const ContactGeometry& g,
-                                  ContactHistory& h, double dt) {
-  double delta = g.delta;
-  if (h.delta_ref > 0.0) [[unlikely]] {
-    h.delta_ref = std::max(0.0, std::min(h.delta_ref - kOverlapReleaseSpeed * dt, delta));
-    delta -= h.delta_ref;
-  }
-  const double a = hertz::contact_radius(g.r_star, delta);
-  const double f_ne = hertz::force(p, a, delta);
-  const double v_n = g.v_rel.dot(g.n);
-  double f_n = f_ne;
+// One text of the law for one contact (V = Vec3) and for a row of SIMD lanes (V = LaneVec3,
+// sim/pair_batch.hpp): sim/contact/lanes.hpp.
+template <bool Friction, bool NormalDamping, bool TangentialDamping, bool Rolling, class V>
+[[gnu::always_inline]] inline BasicContactForce<V> contact_force(const ContactParams& p,
+                                                                 const BasicContactGeometry<V>& g,
+                                                                 BasicContactHistory<V>& h,
+                                                                 double dt) {
+  using S = ScalarOf<V>;
+  // An initial overlap is released at kOverlapReleaseSpeed (and never beyond the overlap
+  // itself); delta_ref = 0, every contact of a fill or a snapshot, stays 0.
+  h.delta_ref = lane::max(S(0.0), lane::min(S(h.delta_ref - kOverlapReleaseSpeed * dt), g.delta));
+  const S delta = g.delta - h.delta_ref;
+  const S a = hertz::contact_radius(g.r_star, delta);
+  const S f_ne = hertz::force(p, a, delta);
+  const S v_n = g.v_rel.dot(g.n);
+  S f_n = f_ne;
   if constexpr (NormalDamping) f_n += normal_dashpot::force(p, g.m_star, a, v_n);
 
-  ContactForce out;
+  BasicContactForce<V> out;
   out.normal = f_n;
   out.force = f_n * g.n;
   if constexpr (Friction) {
     mindlin::rotate_into_plane(h.xi, g.n);
-    const Vec3 v_t = g.v_rel - v_n * g.n;
-    const Vec3 f_t =
-        mindlin::force<TangentialDamping>(p, g.m_star, f_ne, delta, v_t, dt, h.xi);
+    const V v_t = g.v_rel - v_n * g.n;
+    const V f_t = mindlin::force<TangentialDamping>(p, g.m_star, f_ne, delta, v_t, dt, h.xi);
     out.force += f_t;
     // Eq. 7: m_t = C_ij x f_t with C_ij = -arm_i n; j feels -f_t at C_ji = +arm_j n.
-    const Vec3 n_x_ft = g.n.cross(f_t);
+    const V n_x_ft = g.n.cross(f_t);
     out.torque_i = -g.arm_i * n_x_ft;
     out.torque_j = -g.arm_j * n_x_ft;
   }
   if constexpr (Rolling) {
-    const Vec3 m_r = rolling::torque(p, std::abs(f_n), g.w_rel, g.n);
+    const V m_r = rolling::torque(p, lane::abs(f_n), g.w_rel, g.n);
     out.torque_i += m_r;
     out.torque_j -= m_r;
   }

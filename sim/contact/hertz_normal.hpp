@@ -8,14 +8,22 @@
 #include <cmath>
 
 #include "sim/contact/contact_params.hpp"
+#include "sim/contact/lanes.hpp"
 
 namespace hopper::hertz {
 
-// a = sqrt(R* delta), the contact radius; computed once per contact and shared.
-inline double contact_radius(double r_star, double delta) { return std::sqrt(r_star * delta); }
+// a = sqrt(R* delta), the contact radius; computed once per contact and shared. S is double or
+// LaneDouble (sim/contact/lanes.hpp).
+template <class S>
+inline S contact_radius(const S& r_star, const S& delta) {
+  return lane::sqrt(r_star * delta);
+}
 
 // |f_ne| for overlap delta with contact radius a [m g].
-inline double force(const ContactParams& p, double a, double delta) { return p.hertz * a * delta; }
+template <class S>
+inline S force(const ContactParams& p, const S& a, const S& delta) {
+  return p.hertz * a * delta;
+}
 
 // Elastic energy stored at overlap delta [m g d].
 inline double energy(const ContactParams& p, double r_star, double delta) {

@@ -18,6 +18,7 @@
 #include <cmath>
 
 #include "sim/contact/contact_params.hpp"
+#include "sim/contact/lanes.hpp"
 #include "sim/vec.hpp"
 
 namespace hopper::mindlin {
@@ -26,45 +27,40 @@ namespace hopper::mindlin {
 // step) by removing its normal part, as LAMMPS's gran/hooke/history does. The length lost is
 // second order in the rotation per step ((v_t dt / R)^2 / 2, about 1e-10 here), so the rescale
 // to the old length, a division and a square root per contact, is not worth its cost.
-inline void rotate_into_plane(Vec3& xi, const Vec3& n) { xi -= xi.dot(n) * n; }
+template <class V>
+inline void rotate_into_plane(V& xi, const V& n) {
+  xi -= xi.dot(n) * n;
+}
 
 // Advances the spring by v_t dt and returns the tangential force on i (eq. 5, plus eq. 6 when
 // Damping). f_ne is |f_ne|; delta the overlap used for delta_max; v_t the tangential relative
-// velocity at the contact.
-template <bool Damping>
-[[gnu::always_inline]] inline Vec3 force(const ContactParams& p, double m_star, double f_ne, double delta,
-                  const Vec3& v_t, double dt, Vec3& xi) {
-  xi += v_t * dt;
-  const double d_max = p.mu * p.slip_ratio * delta;
-  const double s2 = xi.squaredNorm();
-  // delta -> 0 takes delta_max and |f_ne| to 0 together: no force, and nothing to remember.
-  if (!(d_max > 0.0) || f_ne <= 0.0) {
-    xi.setZero();
-    return Vec3::Zero();
-  }
-  const double inv_d_max = 1.0 / d_max;
-  if (s2 == 0.0) {
-    // No displacement has no direction: only the damping of a stuck contact acts.
-    if constexpr (Damping) {
-      const double k_t = 1.5 * p.mu * f_ne * inv_d_max;
-      return -2.0 * p.c_t * std::sqrt(m_star * k_t) * v_t;
-    }
-    return Vec3::Zero();
-  }
-  const double s = std::sqrt(s2);
-  if (s >= d_max) {
-    // Gross sliding: Coulomb, the spring held at delta_max, no damping (eq. 6 vanishes).
-    xi *= d_max / s;
-    return (-p.mu * f_ne * inv_d_max) * xi;
-  }
-  const double rest = 1.0 - s * inv_d_max;  // in (0, 1]
-  const double root = std::sqrt(rest);
-  Vec3 f = (-p.mu * f_ne * (1.0 - rest * root) / s) * xi;
+// velocity at the contact. V is Vec3 or LaneVec3 (sim/contact/lanes.hpp): the cases are
+// selects, not branches.
+template <bool Damping, class V, class S = ScalarOf<V>>
+[[gnu::always_inline]] inline V force(const ContactParams& p, const S& m_star, const S& f_ne,
+                                      const S& delta, const V& v_t, double dt, V& xi) {
+  xi += v_t * S(dt);
+  const S d_max = p.mu * p.slip_ratio * delta;
+  const S inv_d_max = 1.0 / d_max;
+  const S s = lane::sqrt(xi.squaredNorm());
+  // Gross sliding: Coulomb, the spring held at delta_max, no damping (eq. 6 vanishes with the
+  // root). Otherwise rest = 1 - |xi|/delta_max in (0, 1].
+  const auto sliding = s >= d_max;
+  const S rest = lane::select(sliding, S(0.0), S(1.0 - s * inv_d_max));
+  const S root = lane::sqrt(rest);
+  // No displacement (s = 0) has no direction and no elastic force: only the damping of a stuck
+  // contact acts. The 0/0 of the other side is discarded.
+  const S elastic = lane::select(s == 0.0, S(0.0), S(-p.mu * f_ne * (1.0 - rest * root) / s));
+  xi = lane::select(sliding, V(xi * S(d_max / s)), xi);
+  V f = lane::select(sliding, V(xi * S(-p.mu * f_ne * inv_d_max)), V(xi * elastic));
   if constexpr (Damping) {
-    const double k_t = 1.5 * p.mu * f_ne * root * inv_d_max;
-    f -= 2.0 * p.c_t * std::sqrt(m_star * k_t) * v_t;
+    const S k_t = 1.5 * p.mu * f_ne * root * inv_d_max;
+    f -= (2.0 * p.c_t * lane::sqrt(m_star * k_t)) * v_t;
   }
-  return f;
+  // delta -> 0 takes delta_max and |f_ne| to 0 together: no force, and nothing to remember.
+  const auto dead = !(d_max > 0.0) || f_ne <= 0.0;
+  xi = lane::select(dead, V(V::Zero()), xi);
+  return lane::select(dead, V(V::Zero()), f);
 }
 
 // Energy held by the spring: the integral of eq. 5 from 0 to |xi| at the current |f_ne|:

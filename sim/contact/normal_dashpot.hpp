@@ -9,13 +9,15 @@
 #include <cmath>
 
 #include "sim/contact/contact_params.hpp"
+#include "sim/contact/lanes.hpp"
 
 namespace hopper::normal_dashpot {
 
 // Signed normal damping force along n (positive pushes i away from j) for normal relative
 // velocity v_n = v_ij . n, contact radius a = sqrt(R* delta) [m g].
-inline double force(const ContactParams& p, double m_star, double a, double v_n) {
-  return -p.c_n * std::sqrt(8.0 * m_star * p.e_star * a) * v_n;
+template <class S>
+inline S force(const ContactParams& p, const S& m_star, const S& a, const S& v_n) {
+  return -p.c_n * lane::sqrt(8.0 * p.e_star * m_star * a) * v_n;
 }
 
 }  // namespace hopper::normal_dashpot

@@ -9,18 +9,23 @@
 #include <cmath>
 
 #include "sim/contact/contact_params.hpp"
+#include "sim/contact/lanes.hpp"
 #include "sim/vec.hpp"
 
 namespace hopper::rolling {
 
 // Torque on i; j receives its negative. f_n is the magnitude of the total normal force.
-inline Vec3 torque(const ContactParams& p, double f_n, const Vec3& w_rel, const Vec3& n) {
-  const Vec3 w_t = w_rel - w_rel.dot(n) * n;
-  const double w2 = w_t.squaredNorm();
-  const double cap = p.mu_r * f_n;
-  // Viscous branch (mu_r' |w_t| below the cap): no square root needed.
-  if (p.mu_r_visc * p.mu_r_visc * w2 <= cap * cap) return -p.mu_r_visc * w_t;
-  return (-cap / std::sqrt(w2)) * w_t;
+// V is Vec3 or LaneVec3 (sim/contact/lanes.hpp).
+template <class V, class S = ScalarOf<V>>
+inline V torque(const ContactParams& p, const S& f_n, const V& w_rel, const V& n) {
+  const V w_t = w_rel - w_rel.dot(n) * n;
+  const S w2 = w_t.squaredNorm();
+  const S cap = p.mu_r * f_n;
+  // Viscous (mu_r' |w_t| below the cap, w_t = 0 included) or capped; the capped side is not
+  // used where w_t = 0 and its 0/0 there is discarded.
+  const S coef = lane::select(p.mu_r_visc * p.mu_r_visc * w2 <= cap * cap, S(-p.mu_r_visc),
+                              S(-cap / lane::sqrt(w2)));
+  return coef * w_t;
 }
 
 }  // namespace hopper::rolling
