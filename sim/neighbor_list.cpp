@@ -115,23 +115,28 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
     const std::int64_t cx = grid.coord(xi.x(), grid.lo.x(), grid.nx);
     const std::int64_t cy = grid.coord(xi.y(), grid.lo.y(), grid.ny);
     const std::int64_t cz = grid.coord(xi.z(), grid.lo.z(), grid.nz);
-    for (std::int64_t z = std::max<std::int64_t>(0, cz - 1); z <= std::min(grid.nz - 1, cz + 1); ++z)
-      for (std::int64_t y = std::max<std::int64_t>(0, cy - 1); y <= std::min(grid.ny - 1, cy + 1); ++y) {
+    for (std::int64_t z = std::max<std::int64_t>(0, cz - 1); z <= std::min(grid.nz - 1, cz + 1);
+         ++z)
+      for (std::int64_t y = std::max<std::int64_t>(0, cy - 1); y <= std::min(grid.ny - 1, cy + 1);
+           ++y) {
         const std::int64_t row = (z * grid.ny + y) * grid.nx;
         const std::size_t c0 = static_cast<std::size_t>(row + std::max<std::int64_t>(0, cx - 1));
         const std::size_t c1 = static_cast<std::size_t>(row + std::min(grid.nx - 1, cx + 1));
         // Cells c0..c1 are contiguous in storage after the sort.
-        for (std::uint32_t jj = std::max<std::uint32_t>(cell_start[c0], static_cast<std::uint32_t>(i + 1));
+        for (std::uint32_t jj =
+                 std::max<std::uint32_t>(cell_start[c0], static_cast<std::uint32_t>(i + 1));
              jj < cell_start[c1 + 1]; ++jj) {
           const double reach = p.radius[i] + p.radius[jj] + list.skin;
-          if ((p.x[jj] - xi).squaredNorm() < reach * reach) emit(jj);
+          // emit(jj, in reach): a candidate is in reach about a third of the time, at random,
+          // so the callers count and store without a branch on it.
+          emit(jj, (p.x[jj] - xi).squaredNorm() < reach * reach);
         }
       }
   };
 #pragma omp parallel for num_threads(threads) schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t count = 0;
-    for_each_candidate(i, [&](std::uint32_t) { ++count; });
+    for_each_candidate(i, [&](std::uint32_t, bool in_reach) { count += in_reach ? 1 : 0; });
     new_start[i + 1] = count;
   }
   for (std::size_t i = 0; i < n; ++i) new_start[i + 1] += new_start[i];
@@ -139,28 +144,41 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   std::vector<ContactHistory>& new_hist = list.history;
   new_j.resize(new_start[n]);
   new_hist.resize(new_start[n]);
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t k = new_start[i];
-    for_each_candidate(i, [&](std::uint32_t jj) { new_j[k++] = jj; });
-    // Entries of one row are sorted by j so the list does not depend on cell visiting order.
-    std::sort(new_j.begin() + new_start[i], new_j.begin() + new_start[i + 1]);
-    for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e) new_hist[e] = ContactHistory{};
-    // (4) carry histories over: look the pair up in the old row of its lower old index.
-    if (prev.start.empty()) continue;
-    for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e) {
-      std::int64_t a = old_index[p.id[i]], b = old_index[p.id[new_j[e]]];
-      // The spring is the displacement of the first particle of the entry relative to the
-      // second: when the sort swaps the two, it changes sign.
-      const bool flipped = a > b;
-      if (flipped) std::swap(a, b);
-      for (std::uint32_t o = prev.start[a]; o < prev.start[a + 1]; ++o) {
-        if (prev.j[o] == b) {
-          if (prev.touching[o]) {
-            new_hist[e] = prev.history[o];
-            if (flipped) new_hist[e].xi = -new_hist[e].xi;
+#pragma omp parallel num_threads(threads)
+  {
+    // The row's candidates, every one stored and the count advanced by whether it is in reach
+    // (no branch on it); then sorted and copied into the list.
+    std::vector<std::uint32_t> row(64);
+#pragma omp for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) {
+      std::size_t m = 0;
+      for_each_candidate(i, [&](std::uint32_t jj, bool in_reach) {
+        if (m == row.size()) row.resize(2 * row.size());
+        row[m] = jj;
+        m += in_reach ? 1 : 0;
+      });
+      std::copy(row.begin(), row.begin() + static_cast<std::ptrdiff_t>(m),
+                new_j.begin() + new_start[i]);
+      // Entries of one row are sorted by j so the list does not depend on cell visiting order.
+      std::sort(new_j.begin() + new_start[i], new_j.begin() + new_start[i + 1]);
+      for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e)
+        new_hist[e] = ContactHistory{};
+      // (4) carry histories over: look the pair up in the old row of its lower old index.
+      if (prev.start.empty()) continue;
+      for (std::uint32_t e = new_start[i]; e < new_start[i + 1]; ++e) {
+        std::int64_t a = old_index[p.id[i]], b = old_index[p.id[new_j[e]]];
+        // The spring is the displacement of the first particle of the entry relative to the
+        // second: when the sort swaps the two, it changes sign.
+        const bool flipped = a > b;
+        if (flipped) std::swap(a, b);
+        for (std::uint32_t o = prev.start[a]; o < prev.start[a + 1]; ++o) {
+          if (prev.j[o] == b) {
+            if (prev.touching[o]) {
+              new_hist[e] = prev.history[o];
+              if (flipped) new_hist[e].xi = -new_hist[e].xi;
+            }
+            break;
           }
-          break;
         }
       }
     }

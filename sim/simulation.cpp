@@ -230,6 +230,10 @@ void Simulation::pair_kernel() {
     std::int64_t t_wi = -1, t_wj = -1;
     PairBatch& b = batches_[static_cast<std::size_t>(omp_get_thread_num())];
     b.count = 0;
+    // This thread's copies of the list's arrays: the batch's stores cannot alias them, so the
+    // selection loop does not reload them per entry.
+    const std::uint32_t* __restrict nbr = L.j.data();
+    std::uint8_t* __restrict touched = touching;
     // Phases 2 and 3 (sim/pair_batch.hpp): evaluate the batch, then write each result to its
     // entry and sum it into its row, in the row's order.
     const auto flush = [&] {
@@ -273,13 +277,15 @@ void Simulation::pair_kernel() {
             std::min<std::uint32_t>(end, k + static_cast<std::uint32_t>(PairBatch::kCapacity - b.count));
         int c = b.count;
         for (; k < stop; ++k) {
-          const std::uint32_t j = L.j[k];
+          const std::uint32_t j = nbr[k];
           const double sum = r_i + radius[j];
           const bool touch = (x_i - x[j]).squaredNorm() < sum * sum;
           b.entry[c] = k;
           c += touch ? 1 : 0;
-          if (!touch && touching[k]) [[unlikely]] {  // the contact has just ended
-            touching[k] = 0;
+          // The contact has just ended: one comparison (touching 1, touch 0), so that the
+          // unpredictable `touch` is not a branch of its own.
+          if (touched[k] > static_cast<std::uint8_t>(touch)) [[unlikely]] {
+            touched[k] = 0;
             history[k] = ContactHistory{};
             L.slot[L.in_pos[k]] = NeighborList::Slot{Vec3::Zero(), Vec3::Zero()};
           }
