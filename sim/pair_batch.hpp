@@ -24,9 +24,6 @@
 
 namespace hopper {
 
-// Overlaps beyond this fraction of the smaller radius are outside what Hertz contact means.
-inline constexpr double kOverlapLimit = 0.5;
-
 struct alignas(64) PairBatch {
   // Contacts per batch, a whole number of lanes: the ~30 arrays below stay within the 32 KiB
   // of an L1 data cache.
@@ -57,11 +54,9 @@ struct alignas(64) PairBatch {
     const int n = (count + kLanes - 1) / kLanes * kLanes;
     if (count == 0) return 0;
     const int last = count - 1;
-    for (int l = count; l < n; ++l) {
-      double* in[] = {dx,  dy,  dz,  d2,  ri,  rj,  mi, mj, dvx, dvy, dvz,
-                      wix, wiy, wiz, wjx, wjy, wjz, hx, hy, hz,  href};
-      for (double* a : in) a[l] = a[last];
-    }
+    double* in[] = {dx,  dy,  dz,  d2,  ri,  rj,  mi, mj, dvx, dvy, dvz,
+                    wix, wiy, wiz, wjx, wjy, wjz, hx, hy, hz,  href};
+    for (double* a : in) std::fill(a + count, a + n, a[last]);
     return n;
   }
 

@@ -223,17 +223,16 @@ void Simulation::pair_kernel() {
   const double* __restrict radius = p_.radius.data();
   const double* __restrict mass = p_.mass.data();
   ContactHistory* __restrict history = L.history.data();
-  std::uint8_t* __restrict touching = L.touching.data();
   std::int64_t wi = -1, wj = -1;
 #pragma omp parallel num_threads(threads_)
   {
     std::int64_t t_wi = -1, t_wj = -1;
     PairBatch& b = batches_[static_cast<std::size_t>(omp_get_thread_num())];
     b.count = 0;
-    // This thread's copies of the list's arrays: the batch's stores cannot alias them, so the
-    // selection loop does not reload them per entry.
+    // The list's arrays as this thread's own pointers (a shared variable is reached through
+    // a pointer that the batch's stores would make the compiler reload per entry).
     const std::uint32_t* __restrict nbr = L.j.data();
-    std::uint8_t* __restrict touched = touching;
+    std::uint8_t* __restrict touching = L.touching.data();
     // Phases 2 and 3 (sim/pair_batch.hpp): evaluate the batch, then write each result to its
     // entry and sum it into its row, in the row's order.
     const auto flush = [&] {
@@ -244,7 +243,7 @@ void Simulation::pair_kernel() {
         if (b.ok[c] == 0.0) [[unlikely]] {
           if (t_wi < 0) {  // the first in this thread's rows; reported after the step
             t_wi = i;
-            t_wj = L.j[k];
+            t_wj = nbr[k];
           }
           continue;
         }
@@ -273,8 +272,8 @@ void Simulation::pair_kernel() {
       const std::uint32_t end = L.start[i + 1];
       while (k < end) {
         if (b.full()) flush();
-        const std::uint32_t stop =
-            std::min<std::uint32_t>(end, k + static_cast<std::uint32_t>(PairBatch::kCapacity - b.count));
+        const auto room = static_cast<std::uint32_t>(PairBatch::kCapacity - b.count);
+        const std::uint32_t stop = std::min<std::uint32_t>(end, k + room);
         int c = b.count;
         for (; k < stop; ++k) {
           const std::uint32_t j = nbr[k];
@@ -284,14 +283,14 @@ void Simulation::pair_kernel() {
           c += touch ? 1 : 0;
           // The contact has just ended: one comparison (touching 1, touch 0), so that the
           // unpredictable `touch` is not a branch of its own.
-          if (touched[k] > static_cast<std::uint8_t>(touch)) [[unlikely]] {
-            touched[k] = 0;
+          if (touching[k] > static_cast<std::uint8_t>(touch)) [[unlikely]] {
+            touching[k] = 0;
             history[k] = ContactHistory{};
             L.slot[L.in_pos[k]] = NeighborList::Slot{Vec3::Zero(), Vec3::Zero()};
           }
         }
         for (int q = b.count; q < c; ++q) {
-          const std::uint32_t e = b.entry[q], j = L.j[e];
+          const std::uint32_t e = b.entry[q], j = nbr[e];
           const Vec3 d = x_i - x[j];
           const Vec3 dv = v[i] - v[j];
           const Vec3& w_i = w[i];

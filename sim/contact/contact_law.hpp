@@ -21,6 +21,9 @@ namespace hopper {
 // Speed at which an overlap present at the start (a list or text-file packing; never a
 // snapshot) is released, instead of all at once as an explosion [sqrt(g d)].
 inline constexpr double kOverlapReleaseSpeed = 0.1;
+// Overlaps beyond this fraction of the smaller radius (the particle's, against a wall) are
+// outside what Hertz contact means: the force loops report them as a numerical failure.
+inline constexpr double kOverlapLimit = 0.5;
 // Overlap of an initial contact kept as it is; the excess is released gradually [R*].
 inline constexpr double kInitialOverlapKept = 0.01;
 
