@@ -38,11 +38,15 @@ function(hopper_target t)
   target_include_directories(${t} PUBLIC ${CMAKE_SOURCE_DIR})
 endfunction()
 
+# scene/: the Scene value, every section of it (header-only, standard library only).
+add_library(hopper_scene INTERFACE)
+target_include_directories(hopper_scene INTERFACE ${CMAKE_SOURCE_DIR})
+
 # sim/: the DEM engine. Standard library, Eigen and OpenMP only.
 file(GLOB_RECURSE SIM_SOURCES CONFIGURE_DEPENDS sim/*.cpp)
 add_library(hopper_sim STATIC ${SIM_SOURCES})
 hopper_target(hopper_sim)
-target_link_libraries(hopper_sim PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX Threads::Threads)
+target_link_libraries(hopper_sim PUBLIC hopper_scene Eigen3::Eigen OpenMP::OpenMP_CXX Threads::Threads)
 
 # analysis/: what is computed from snapshots (packing measures; the averaging arrives here).
 file(GLOB_RECURSE ANALYSIS_SOURCES CONFIGURE_DEPENDS analysis/*.cpp)

@@ -11,22 +11,6 @@
 
 namespace hopper {
 
-std::vector<double> FieldGrid::r() const {
-  if (!(spacing > 0) || !(r_max >= 0))
-    throw std::invalid_argument("field grid: bad r_max or spacing");
-  std::vector<double> out;
-  for (int i = 0; i * spacing <= r_max + 1e-9; ++i) out.push_back(i * spacing);
-  return out;
-}
-
-std::vector<double> FieldGrid::z() const {
-  if (!(spacing > 0) || !(z_max >= z_min))
-    throw std::invalid_argument("field grid: bad z range or spacing");
-  std::vector<double> out;
-  for (int i = 0; z_min + i * spacing <= z_max + 1e-9; ++i) out.push_back(z_min + i * spacing);
-  return out;
-}
-
 namespace {
 
 using Mat3 = Eigen::Matrix3d;

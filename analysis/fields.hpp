@@ -12,39 +12,13 @@
 #include <vector>
 
 #include "analysis/kernels.hpp"
+#include "scene/averaging.hpp"
 #include "sim/snapshot.hpp"
 
 namespace hopper {
 
-// Which fields a frame holds (SPEC.md averaging.fields).
-struct FieldSelection {
-  bool density = true;
-  bool velocity = true;
-  bool angular_velocity = true;
-  bool stress = true;  // with its parts stress_kinetic, stress_contact, stress_wall
-  bool couple_stress = true;
-  bool spin_supply = true;
-};
-
-struct FieldGrid {
-  double r_max = 10;             // [d]
-  double z_min = 0, z_max = 50;  // [d]
-  double spacing = 0.5;          // [d]
-  // Throw std::invalid_argument unless spacing > 0 (and r_max >= 0, z_max >= z_min).
-  std::vector<double> r() const;  // 0, spacing, ... <= r_max (+1e-9)
-  std::vector<double> z() const;  // z_min, z_min + spacing, ... <= z_max (+1e-9)
-};
-
-struct AveragingSettings {
-  KernelKind kernel = KernelKind::SB;
-  double spatial_width = 4;      // L_p [d]
-  double temporal_width = 4;     // L_t [sqrt(d/g)]; 0 = one instant
-  double sample_interval = 0.5;  // between the samples the time integral uses [sqrt(d/g)]
-  FieldGrid grid;
-  int azimuthal_samples = 16;
-  bool symmetric_two_point = false;  // the paper's average of the two points theta = 0, pi
-  FieldSelection fields;
-};
+// The settings (FieldSelection, FieldGrid, AveragingSettings) are the scene's averaging
+// section: scene/averaging.hpp.
 
 // One frame: every array is row-major over (z, r), i.e. index (iz * nr + ir), then the
 // components. Vectors in the cylindrical basis (r, theta, z); tensors T_ab with a, b in

@@ -448,29 +448,6 @@ double gaussian_line(const KernelShape& sh, double p2, double lo, double hi) {
 
 }  // namespace
 
-KernelKind kernel_from_name(const std::string& name) {
-  if (name == "sb") return KernelKind::SB;
-  if (name == "gaussian") return KernelKind::Gaussian;
-  if (name == "lucy") return KernelKind::Lucy;
-  if (name == "heaviside") return KernelKind::Heaviside;
-  throw std::invalid_argument("unknown kernel \"" + name +
-                              "\" (expected sb, gaussian, lucy or heaviside)");
-}
-
-const char* kernel_name(KernelKind k) {
-  switch (k) {
-    case KernelKind::SB:
-      return "sb";
-    case KernelKind::Gaussian:
-      return "gaussian";
-    case KernelKind::Lucy:
-      return "lucy";
-    case KernelKind::Heaviside:
-      return "heaviside";
-  }
-  return "?";
-}
-
 SpatialKernel::SpatialKernel(KernelKind kind, double width) : kind_(kind), width_(width) {
   if (!(width > 0) || !std::isfinite(width))
     throw std::invalid_argument("spatial kernel width must be positive and finite");

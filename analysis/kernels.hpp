@@ -5,17 +5,14 @@
 
 #include <string>
 
+#include "scene/averaging.hpp"
 #include "sim/vec.hpp"
 
 namespace hopper {
 
 struct KernelShape;  // kernels.cpp: a kernel in units of its support, with its tables
 
-enum class KernelKind { SB, Gaussian, Lucy, Heaviside };
-
-// Parses "sb", "gaussian", "lucy", "heaviside"; throws std::invalid_argument otherwise.
-KernelKind kernel_from_name(const std::string& name);
-const char* kernel_name(KernelKind k);
+// KernelKind and its names (kernel_name, kernel_from_name): scene/averaging.hpp.
 
 // A radially symmetric spatial kernel g(|r|) with 4 pi int_0^support s^2 g(s) ds = 1.
 // width: L_p for sb, lucy and heaviside (the support radius); the standard deviation for

@@ -10,7 +10,6 @@
 #include "analysis/averager.hpp"
 #include "analysis/fields.hpp"
 #include "app/run_job.hpp"
-#include "io/averaging_json.hpp"
 #include "io/snapshot_h5.hpp"
 #include "sim/simulation.hpp"
 #include "sim/stage_runner.hpp"
@@ -97,9 +96,8 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
 // (the real ratio of a run is status.json's averaging.busy_per_wall).
 nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int threads,
                               double particle_steps_per_s, bool quiet) {
-  const nlohmann::json& aj = averaging_json(loaded.resolved);
-  AveragingSettings settings = averaging_from_json(aj);
-  const std::vector<double> times = averaging_times(aj);
+  AveragingSettings settings = loaded.scene.averaging;
+  const std::vector<double> times = settings.times;
   Simulation sim(base, threads);
   sim.open_orifice();
   sim.run_steps(200);

@@ -14,7 +14,6 @@
 
 #include "analysis/averager.hpp"
 #include "analysis/packing.hpp"
-#include "io/averaging_json.hpp"
 #include "io/fields_h5.hpp"
 #include "io/snapshot_h5.hpp"
 #include "render/render_queue.hpp"
@@ -120,7 +119,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   // The render thread, when render.times asks for images and VTK files at some discharge times
   // (render/render_queue.hpp). The snapshot it draws from is stored too, so that the service
   // finds it again; snapshots.h5 is made for it even without regular snapshots.
-  const RenderSettings render = render_settings(loaded.resolved);
+  const RenderSettings render = render_settings(scene);
   std::unique_ptr<RenderQueue> renders;
   if (!render.times.empty()) renders = std::make_unique<RenderQueue>(opt.out_dir, render);
   std::size_t next_render = 0;
@@ -137,9 +136,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   const double half_step = 0.5 * dt * (1 + 1e-6);
   const bool sample_after_opening = opens_later(scene);
   {
-    const nlohmann::json& aj = averaging_json(loaded.resolved);
-    std::vector<double> times = averaging_times(aj);
-    if (!times.empty()) {
+    if (!scene.averaging.times.empty()) {
       AveragerOptions ao;
       ao.queue_capacity = opt.averaging_queue;
       ao.match_tolerance = half_step;
@@ -156,7 +153,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
           }
         };
       }
-      averager = make_averager(opt.out_dir, averaging_from_json(aj), std::move(times),
+      averager = make_averager(opt.out_dir, scene.averaging, scene.averaging.times,
                                scene.material.density, std::move(ao));
       sample_clock.emplace(averager->plan());
     }
@@ -363,9 +360,8 @@ AverageResult average_run(const AverageOptions& opt) {
   }
   // Validated as a whole scene, so that an error names the key as `hopper run` would.
   const LoadedScene loaded = parse_scene(j, opt.run_dir);
-  const nlohmann::json& aj = averaging_json(loaded.resolved);
-  const AveragingSettings settings = averaging_from_json(aj);
-  std::vector<double> times = averaging_times(aj);
+  const AveragingSettings& settings = loaded.scene.averaging;
+  const std::vector<double>& times = settings.times;
   if (times.empty()) {
     throw SceneError("averaging.times",
                      "is empty: nothing to average (e.g. --set averaging.times=[10,20])");
@@ -390,8 +386,7 @@ AverageResult average_run(const AverageOptions& opt) {
   for (const SnapshotInfo& i : infos) dtimes.push_back(i.discharge_time);
   const std::vector<std::size_t> picked = select_stored_samples(plan, dtimes);
 
-  const bool contacts =
-      settings.fields.stress || settings.fields.couple_stress || settings.fields.spin_supply;
+  const bool contacts = settings.fields.needs_contacts();
   std::shared_ptr<const Snapshot> first;
   if (!picked.empty()) {
     first = std::make_shared<const Snapshot>(read_snapshot(snaps_path, infos[picked[0]].key));

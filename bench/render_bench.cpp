@@ -18,7 +18,6 @@
 #include <vector>
 
 #include "analysis/fields.hpp"
-#include "io/averaging_json.hpp"
 #include "io/scene_json.hpp"
 #include "render/images.hpp"
 #include "render/osmesa_context.hpp"
@@ -62,14 +61,14 @@ int main(int argc, char** argv) {
   const int steps = std::stoi(a["steps"]);
   for (int k = 0; k < steps; ++k) sim.step();
   Snapshot snap = sim.snapshot(true);
-  AveragingSettings avg = averaging_from_json(scene.resolved.at("averaging"));
+  AveragingSettings avg = scene.scene.averaging;
   avg.temporal_width = 0;
   const auto f0 = clock::now();
   FieldFrame frame = compute_frame({{std::make_shared<const Snapshot>(snap), 1.0}}, avg,
                                    scene.scene.material.density, snap.time, snap.discharge_time);
   const double frame_s = std::chrono::duration<double>(clock::now() - f0).count();
 
-  RenderSettings settings = render_settings(scene.resolved);
+  RenderSettings settings = render_settings(scene.scene);
   const int repeat = std::max(1, std::stoi(a["repeat"]));
   nlohmann::json out;
   out["particles"] = snap.id.size();

@@ -360,14 +360,7 @@ constexpr std::string_view kAveragingKeys[] = {
     "kernel", "spatial_width", "temporal_width",     "sample_interval", "grid", "azimuthal_samples",
     "times",  "fields",        "symmetric_two_point"};
 constexpr std::string_view kGridKeys[] = {"r_max", "z_min", "z_max", "spacing"};
-constexpr std::string_view kKernels[] = {"sb", "gaussian", "lucy", "heaviside"};
-constexpr std::string_view kFields[] = {"density", "velocity",      "angular_velocity",
-                                        "stress",  "couple_stress", "spin_supply"};
 constexpr std::string_view kRenderKeys[] = {"times", "images", "width", "height", "color_by"};
-constexpr std::string_view kImageKinds[] = {
-    "particles", "velocity_vectors",     "force_network",       "weighting_function",
-    "density",   "velocity_field",       "stress_zz",           "stress_rr",
-    "stress_rz", "couple_stress_rtheta", "couple_stress_ztheta"};
 constexpr std::string_view kEffectKeys[] = {
     "friction", "normal_damping", "tangential_damping", "rolling_friction", "gravity", "walls"};
 
@@ -496,7 +489,7 @@ void check_file_particles(const std::vector<ParticleInit>& list, const std::stri
 }
 
 std::vector<ParticleInit> read_file_source(Reader& r, const std::string& base_dir,
-                                           ParticleSource& source) {
+                                           ParticleSource& source, bool read_file) {
   namespace fs = std::filesystem;
   fs::path file = r.string("file", kRequired);
   if (file.is_relative() && !base_dir.empty()) file = fs::path(base_dir) / file;
@@ -510,6 +503,7 @@ std::vector<ParticleInit> read_file_source(Reader& r, const std::string& base_di
                                " is read as a text file of x y z diameter");
   }
   if (h5) source.snapshot = r.string("snapshot", "last");
+  if (!read_file) return {};
 
   std::vector<ParticleInit> list;
   try {
@@ -577,7 +571,7 @@ void check_distinct_centres(const std::vector<ParticleInit>& list, const std::st
 }
 
 ParticleSource read_particles(Reader& scene, const std::optional<HopperInput>& hopper,
-                              const std::string& base_dir) {
+                              const std::string& base_dir, bool read_files) {
   Reader r = scene.object("particles", kParticlesKeys);
   const int sources = int{r.has("fill")} + int{r.has("list")} + int{r.has("file")};
   if (sources != 1) fail(r.path(), "give exactly one of fill, list, file");
@@ -598,8 +592,8 @@ ParticleSource read_particles(Reader& scene, const std::optional<HopperInput>& h
     return source;
   }
   source.kind = SourceKind::File;
-  source.list = read_file_source(r, base_dir, source);
-  check_distinct_centres(source.list, r.at("file"));
+  source.list = read_file_source(r, base_dir, source, read_files);
+  if (read_files) check_distinct_centres(source.list, r.at("file"));
   return source;
 }
 
@@ -757,37 +751,61 @@ OutputDef read_output(Reader r) {
   return o;
 }
 
-// Validated and written into the resolved scene; the averager reads it from there.
-void read_averaging(Reader r, const std::optional<HopperDef>& hopper) {
-  r.choice("kernel", kKernels, "sb");
-  r.number("spatial_width", 4.0, kPositive);
-  r.number("temporal_width", 4.0, kNonNegative);
-  r.number("sample_interval", 0.5, kPositive);
-  {
-    Reader grid = r.object("grid", kGridKeys);
-    grid.number("r_max", hopper ? hopper->diameter / 2 : 10.0, kPositive);
-    const double z_min = grid.number("z_min", 0.0, kAny);
-    const double z_max = grid.number("z_max", hopper ? hopper->height : z_min + 10, kAny);
-    if (!(z_max > z_min)) {
-      fail(grid.at("z_max"),
-           "must be > z_min (" + format_number(z_min) + "), got " + format_number(z_max));
-    }
-    grid.number("spacing", 0.5, kPositive);
-  }
-  r.integer("azimuthal_samples", 16, 1, kInt64Max);
-  r.numbers("times", kNonNegative);
-  r.subset("fields", kFields, std::vector<std::string>(std::begin(kFields), std::end(kFields)));
-  r.boolean("symmetric_two_point", false);
+// A list of times: sorted, without duplicates (the resolved JSON keeps them as given).
+std::vector<double> sorted_times(std::vector<double> times) {
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  return times;
 }
 
-void read_render(Reader r) {
+// Defaults from scene/averaging.hpp; with a hopper the grid spans its radius and height.
+AveragingSettings read_averaging(Reader r, const std::optional<HopperDef>& hopper) {
+  AveragingSettings a;
+  a.kernel = kernel_from_name(r.choice("kernel", kKernelNames, kernel_name(a.kernel)));
+  a.spatial_width = r.number("spatial_width", a.spatial_width, kPositive);
+  a.temporal_width = r.number("temporal_width", a.temporal_width, kNonNegative);
+  a.sample_interval = r.number("sample_interval", a.sample_interval, kPositive);
+  {
+    Reader grid = r.object("grid", kGridKeys);
+    FieldGrid& g = a.grid;
+    g.r_max = grid.number("r_max", hopper ? hopper->diameter / 2 : g.r_max, kPositive);
+    g.z_min = grid.number("z_min", g.z_min, kAny);
+    // Without a hopper: as high above z_min as the default grid is above its own.
+    const double default_height = FieldGrid{}.z_max - FieldGrid{}.z_min;
+    g.z_max = grid.number("z_max", hopper ? hopper->height : g.z_min + default_height, kAny);
+    if (!(g.z_max > g.z_min)) {
+      fail(grid.at("z_max"),
+           "must be > z_min (" + format_number(g.z_min) + "), got " + format_number(g.z_max));
+    }
+    g.spacing = grid.number("spacing", g.spacing, kPositive);
+  }
+  a.azimuthal_samples = static_cast<int>(
+      r.integer("azimuthal_samples", a.azimuthal_samples, 1, kMaxAzimuthalSamples));
+  a.times = sorted_times(r.numbers("times", kNonNegative));
+  std::vector<std::string> all(kFieldNames.begin(), kFieldNames.end());
+  const std::vector<std::string> fields = r.subset("fields", kFieldNames, all);
+  for (std::size_t k = 0; k < kFieldNames.size(); ++k) {
+    a.fields.*kFieldFlags[k] =
+        std::find(fields.begin(), fields.end(), kFieldNames[k]) != fields.end();
+  }
+  a.symmetric_two_point = r.boolean("symmetric_two_point", a.symmetric_two_point);
+  return a;
+}
+
+RenderDef read_render(Reader r) {
   constexpr std::int64_t kMinPixels = 16;
   constexpr std::int64_t kMaxPixels = 8192;
-  r.numbers("times", kNonNegative);
-  r.subset("images", kImageKinds, {});
-  r.integer("width", 1024, kMinPixels, kMaxPixels);
-  r.integer("height", 768, kMinPixels, kMaxPixels);
-  r.string("color_by", "speed");
+  RenderDef d;
+  d.times = sorted_times(r.numbers("times", kNonNegative));
+  const std::vector<std::string> images = r.subset("images", kImageKinds, {});
+  for (std::string_view k : kImageKinds) {
+    if (std::find(images.begin(), images.end(), k) != images.end()) d.images.emplace_back(k);
+  }
+  d.width = static_cast<int>(r.integer("width", d.width, kMinPixels, kMaxPixels));
+  d.height = static_cast<int>(r.integer("height", d.height, kMinPixels, kMaxPixels));
+  // Checked when an image is drawn (a failed image is logged in status.json; the run goes on).
+  d.color_by = r.string("color_by", d.color_by);
+  return d;
 }
 
 // An effect is simulated iff the scene calls for it and its override (default true) allows it.
@@ -916,14 +934,15 @@ std::vector<std::string_view> split_fields(std::string_view line) {
 
 // ---------------------------------------------------------------------------------------------
 
-LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir) {
+LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir,
+                        const ParseOptions& options) {
   LoadedScene loaded;
   Scene& s = loaded.scene;
   Reader scene(j, loaded.resolved, "", kSceneKeys);
 
   s.name = scene.string("name", s.name);
   s.preset = scene.string("preset", s.preset);
-  scene.string("description", "");
+  s.description = scene.string("description", s.description);
   s.seed = static_cast<std::uint64_t>(
       scene.integer("seed", static_cast<std::int64_t>(s.seed), 0, kInt64Max));
   s.time_step = scene.number("time_step", s.time_step, kPositive);
@@ -932,7 +951,7 @@ LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir) {
   s.material = read_material(scene.object("material", kMaterialKeys));
 
   std::optional<HopperInput> hopper = read_hopper(scene);
-  s.particles = read_particles(scene, hopper, base_dir);
+  s.particles = read_particles(scene, hopper, base_dir, options.read_particle_files);
   if (hopper) {
     default_hopper_height(*hopper, s.particles, scene.out_slot("hopper"));
     s.hopper = hopper->def;
@@ -940,8 +959,8 @@ LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir) {
   s.walls = read_walls(scene, s.hopper);
   s.stages = read_stages(scene);
   s.output = read_output(scene.object("output", kOutputKeys));
-  read_averaging(scene.object("averaging", kAveragingKeys), s.hopper);
-  read_render(scene.object("render", kRenderKeys));
+  s.averaging = read_averaging(scene.object("averaging", kAveragingKeys), s.hopper);
+  s.render = read_render(scene.object("render", kRenderKeys));
   s.effects = resolve_effects(scene.object("effects", kEffectKeys), s);
   loaded.resolved["effects"] = effects_json(s.effects);
   return loaded;
@@ -951,6 +970,17 @@ LoadedScene load_scene_file(const std::string& path, const std::vector<std::stri
   json j = parse_json_file(path);
   for (const std::string& assignment : sets) apply_set(j, assignment);
   return parse_scene(j, std::filesystem::path(path).parent_path().string());
+}
+
+Scene read_run_scene(const std::string& run_dir) {
+  const std::string path = (std::filesystem::path(run_dir) / "scene.json").string();
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    fail("", run_dir + ": not a run directory (no scene.json)");
+  }
+  ParseOptions options;
+  options.read_particle_files = false;
+  return parse_scene(parse_json_file(path), run_dir, options).scene;
 }
 
 void apply_set(nlohmann::json& j, const std::string& assignment) {

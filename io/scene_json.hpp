@@ -26,7 +26,7 @@
 #include <string>
 #include <vector>
 
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 
 namespace hopper {
 
@@ -41,19 +41,31 @@ struct SceneError : std::runtime_error {
 };
 
 struct LoadedScene {
-  // The simulation part, resolved: defaults filled in, the hopper shorthand expanded into
-  // scene.walls, file particles read into scene.particles.list, effects resolved.
+  // The scene, every section of it, resolved: defaults filled in, the hopper shorthand expanded
+  // into scene.walls, file particles read into scene.particles.list, effects resolved. What the
+  // rest of the program reads.
   Scene scene;
-  // The whole scene as JSON with every default filled in (including "averaging" and "render",
-  // which Scene does not hold) and "effects" holding the six resolved booleans. It keeps the
-  // hopper shorthand (its walls are not repeated in "walls") and the particle file name (not the
-  // particles read), so parse_scene(resolved) gives the same Scene and the same resolved JSON.
+  // The same scene as JSON with every default filled in and "effects" holding the six resolved
+  // booleans: what scene.json and `hopper validate` print. It keeps the hopper shorthand (its
+  // walls are not repeated in "walls"), the particle file name (not the particles read) and
+  // lists as given, so parse_scene(resolved) gives the same Scene and the same resolved JSON.
   nlohmann::json resolved;
+};
+
+struct ParseOptions {
+  // false: a particles.file is named but not read (scene.particles.list stays empty), for
+  // reading a run's scene.json for its settings alone; such a scene must not be simulated.
+  bool read_particle_files = true;
 };
 
 // Parses and validates a scene. base_dir resolves a relative particles.file path ("" = the
 // current directory). Throws SceneError.
-LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir);
+LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir,
+                        const ParseOptions& options = {});
+
+// RUN_DIR/scene.json (a resolved scene) for its settings, without reading particle files.
+// Throws SceneError naming the file when it is missing or not a valid scene.
+Scene read_run_scene(const std::string& run_dir);
 
 // Reads a scene file, applies each "--set" assignment in order (see apply_set), then parses it
 // with the file's directory as base_dir. An unreadable file or a JSON syntax error is a SceneError

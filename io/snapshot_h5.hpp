@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 #include "sim/snapshot.hpp"
 
 namespace hopper {

@@ -32,8 +32,7 @@ struct ImageOptions {
   Outline outline;
 };
 
-// The quantities `particles` can be coloured by (render.color_by).
-const std::vector<std::string>& particle_color_quantities();
+// The quantities `particles` can be coloured by (render.color_by): kColorBy, scene/render.hpp.
 
 // The central section (SPEC.md): particles whose centre lies within 0.5 d of the plane y = 0,
 // by storage index in the snapshot, in id order.

@@ -87,15 +87,6 @@ void finish(Canvas& c, const std::string& title, const Outline& outline) {
 
 }  // namespace
 
-const std::vector<std::string>& particle_color_quantities() {
-  static const std::vector<std::string> names = [] {
-    std::vector<std::string> n;
-    for (const ColourQuantity& q : colour_quantities()) n.push_back(q.name);
-    return n;
-  }();
-  return names;
-}
-
 std::vector<std::size_t> central_section(const Snapshot& s, double half_width) {
   std::vector<std::size_t> out;
   for (std::size_t i = 0; i < s.position.size(); ++i) {

@@ -4,6 +4,7 @@
 // simulation does not wait for the drawing. VTK-free: the run links this without VTK headers.
 #pragma once
 
+#include <algorithm>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -17,22 +18,25 @@
 
 #include "analysis/fields.hpp"
 #include "render/images.hpp"
+#include "scene/scene.hpp"
 #include "sim/snapshot.hpp"
 
 namespace hopper {
 
-// The render section of a resolved scene (io/scene_json.cpp has filled in its defaults), with
-// the outline of its hopper and the averaging settings the weighting_function draws.
+// What a scene's render section asks for, with the outline of its hopper and the averaging
+// settings the weighting_function draws.
 struct RenderSettings {
   std::vector<double> times;        // render.times, ascending, duplicates removed
   std::vector<std::string> images;  // render.images, in SPEC.md's order
   ImageOptions image;               // width, height, color_by, outline
   WeightingInput weighting;         // averaging.kernel, spatial_width, temporal_width
-  bool wants(const std::string& kind) const;
+  bool wants(std::string_view kind) const {
+    return std::find(images.begin(), images.end(), kind) != images.end();
+  }
 };
-RenderSettings render_settings(const nlohmann::json& resolved_scene);
-// The walls of a resolved scene in the r-z plane: `hopper`, or a cylinder and bottom of `walls`.
-Outline outline_from_scene(const nlohmann::json& resolved_scene);
+RenderSettings render_settings(const Scene& scene);
+// The walls of a scene in the r-z plane: `hopper`, or a cylinder and bottom of `walls`.
+Outline outline_from_scene(const Scene& scene);
 
 // RUN_DIR/images/KIND_T.png from in-memory data, T = time_label(discharge time); returns the
 // path. Throws RenderInputError (the data lacks what the kind needs) or std::runtime_error.

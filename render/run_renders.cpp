@@ -7,9 +7,9 @@
 #include <filesystem>
 #include <limits>
 
-#include "io/averaging_json.hpp"
 #include "io/fields_h5.hpp"
 #include "io/run_files.hpp"
+#include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
 #include "render/images.hpp"
 #include "render/render_queue.hpp"
@@ -21,19 +21,6 @@ namespace fs = std::filesystem;
 
 // ---------------------------------------------------------------------------------------------
 // Kinds and labels
-
-const std::vector<std::string>& image_kinds() {
-  static const std::vector<std::string> kinds = {
-      "particles", "velocity_vectors",     "force_network",       "weighting_function",
-      "density",   "velocity_field",       "stress_zz",           "stress_rr",
-      "stress_rz", "couple_stress_rtheta", "couple_stress_ztheta"};
-  return kinds;
-}
-
-bool is_image_kind(std::string_view kind) {
-  const auto& k = image_kinds();
-  return std::find(k.begin(), k.end(), kind) != k.end();
-}
 
 bool is_particle_kind(std::string_view kind) {
   return kind == "particles" || kind == "velocity_vectors" || kind == "force_network";
@@ -58,66 +45,44 @@ std::string time_label(double discharge_time) {
 // ---------------------------------------------------------------------------------------------
 // Scene settings
 
-Outline outline_from_scene(const nlohmann::json& j) {
+Outline outline_from_scene(const Scene& scene) {
   Outline o;
-  if (const auto h = j.find("hopper"); h != j.end() && h->is_object() && h->contains("diameter")) {
+  if (scene.hopper) {
     o.present = true;
-    o.radius = h->at("diameter").get<double>() / 2;
+    o.radius = scene.hopper->diameter / 2;
     o.z_bottom = 0;
-    o.z_top = h->value("height", 0.0);
+    o.z_top = scene.hopper->height;
     o.has_bottom = true;
-    o.orifice_radius = h->value("orifice_diameter", 0.0) / 2;
+    o.orifice_radius = scene.hopper->orifice_diameter / 2;
     return o;
   }
-  if (const auto w = j.find("walls"); w != j.end() && w->is_array()) {
-    for (const nlohmann::json& wall : *w) {
-      const std::string type = wall.value("type", "");
-      if (type == "cylinder" && !o.present) {
-        o.present = true;
-        o.radius = wall.value("radius", 0.0);
-        o.z_bottom = wall.value("z_min", 0.0);
-        o.z_top = wall.value("z_max", 0.0);
-      } else if (type == "bottom") {
-        o.has_bottom = true;
-        o.z_bottom = wall.value("z", 0.0);
-        o.orifice_radius = wall.value("orifice_radius", 0.0);
-      }
+  for (const WallDef& wall : scene.walls) {
+    if (wall.type == WallType::Cylinder && !o.present) {
+      o.present = true;
+      o.radius = wall.radius;
+      o.z_bottom = wall.z_min;
+      o.z_top = wall.z_max;
+    } else if (wall.type == WallType::Bottom) {
+      o.has_bottom = true;
+      o.z_bottom = wall.z;
+      o.orifice_radius = wall.orifice_radius;
     }
-    if (!o.present) o.has_bottom = false;
   }
+  if (!o.present) o.has_bottom = false;
   return o;
 }
 
-bool RenderSettings::wants(const std::string& kind) const {
-  return std::find(images.begin(), images.end(), kind) != images.end();
-}
-
-RenderSettings render_settings(const nlohmann::json& scene) {
+RenderSettings render_settings(const Scene& scene) {
   RenderSettings s;
   s.image.outline = outline_from_scene(scene);
-  if (const auto r = scene.find("render"); r != scene.end() && r->is_object()) {
-    for (const nlohmann::json& t : r->value("times", nlohmann::json::array())) {
-      s.times.push_back(t.get<double>());
-    }
-    std::vector<std::string> asked;
-    for (const nlohmann::json& k : r->value("images", nlohmann::json::array())) {
-      asked.push_back(k.get<std::string>());
-    }
-    for (const std::string& k : image_kinds()) {
-      if (std::find(asked.begin(), asked.end(), k) != asked.end()) s.images.push_back(k);
-    }
-    s.image.width = r->value("width", s.image.width);
-    s.image.height = r->value("height", s.image.height);
-    s.image.color_by = r->value("color_by", s.image.color_by);
-  }
-  std::sort(s.times.begin(), s.times.end());
-  s.times.erase(std::unique(s.times.begin(), s.times.end()), s.times.end());
-  const auto a = scene.find("averaging");
-  const AveragingSettings avg =
-      averaging_from_json(a != scene.end() && a->is_object() ? *a : nlohmann::json::object());
-  s.weighting.kernel = avg.kernel;
-  s.weighting.spatial_width = avg.spatial_width;
-  s.weighting.temporal_width = avg.temporal_width;
+  s.times = scene.render.times;
+  s.images = scene.render.images;
+  s.image.width = scene.render.width;
+  s.image.height = scene.render.height;
+  s.image.color_by = scene.render.color_by;
+  s.weighting.kernel = scene.averaging.kernel;
+  s.weighting.spatial_width = scene.averaging.spatial_width;
+  s.weighting.temporal_width = scene.averaging.temporal_width;
   return s;
 }
 
@@ -233,7 +198,11 @@ RenderSettings run_settings(const std::string& run_dir) {
   if (!fs::exists(scene)) {
     throw RenderInputError(run_dir + ": not a run directory (no scene.json)");
   }
-  return render_settings(read_json_file(scene.string()));
+  try {
+    return render_settings(read_run_scene(run_dir));
+  } catch (const SceneError& e) {
+    throw RenderInputError(run_dir + "/scene.json: not a valid scene: " + e.what());
+  }
 }
 
 const SnapshotInfo& nearest_snapshot(const std::string& run_dir, const std::vector<SnapshotInfo>& infos,
@@ -262,8 +231,9 @@ bool parse_image_name(const std::string& name, std::string& kind, double& t) {
   if (name.size() < 5 || name.substr(name.size() - 4) != ".png") return false;
   const std::string stem = name.substr(0, name.size() - 4);
   std::size_t best = 0;
-  for (const std::string& k : image_kinds()) {
-    if (stem.size() > k.size() + 1 && stem.rfind(k + "_", 0) == 0 && k.size() > best) {
+  for (std::string_view k : kImageKinds) {
+    if (stem.size() > k.size() + 1 && stem.compare(0, k.size(), k) == 0 && stem[k.size()] == '_' &&
+        k.size() > best) {
       best = k.size();
       kind = k;
     }
@@ -306,7 +276,7 @@ std::string ensure_run_image(const std::string& run_dir, const std::string& kind
                              std::optional<double> t) {
   if (!is_image_kind(kind)) {
     std::string known;
-    for (const std::string& k : image_kinds()) known += (known.empty() ? "" : ", ") + k;
+    for (std::string_view k : kImageKinds) known += (known.empty() ? "" : ", ") + std::string(k);
     throw RenderInputError("unknown image kind \"" + kind + "\" (one of " + known + ")");
   }
   const RenderSettings settings = run_settings(run_dir);

@@ -14,6 +14,8 @@
 #include <string_view>
 #include <vector>
 
+#include "scene/render.hpp"
+
 namespace hopper {
 
 // A run directory lacks what an image or file needs (no snapshot, no contacts stored, no
@@ -22,9 +24,8 @@ struct RenderInputError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// SPEC.md's image kinds, in SPEC.md's order.
-const std::vector<std::string>& image_kinds();
-bool is_image_kind(std::string_view kind);
+// SPEC.md's image kinds, in SPEC.md's order: kImageKinds, image_kinds() and is_image_kind
+// (scene/render.hpp).
 // The kinds drawn from a snapshot (particles, velocity_vectors, force_network), from the
 // averaging settings alone (weighting_function), or from a fields frame (the others).
 bool is_particle_kind(std::string_view kind);

@@ -125,8 +125,7 @@ void RunManager::recover() {
     }
     std::string name = id;
     try {
-      const json scene = read_json_file((e.path() / "scene.json").string());
-      if (scene.contains("name") && scene["name"].is_string()) name = scene["name"];
+      name = read_run_scene(e.path().string()).name;
     } catch (const std::exception&) {
     }
     runs_[id] = std::make_shared<Run>(id, name, e.path().string(), st,
@@ -151,10 +150,12 @@ json RunManager::presets() const {
   json out = json::array();
   for (const std::string& n : preset_names()) {
     try {
-      const json scene = read_json_file((fs::path(opt_.scenes_dir) / (n + ".json")).string());
-      out.push_back({{"name", n},
-                     {"description", scene.value("description", std::string())},
-                     {"scene", scene}});
+      const fs::path path = fs::path(opt_.scenes_dir) / (n + ".json");
+      const json scene = read_json_file(path.string());
+      ParseOptions settings_only;
+      settings_only.read_particle_files = false;
+      const Scene typed = parse_scene(scene, opt_.scenes_dir, settings_only).scene;
+      out.push_back({{"name", n}, {"description", typed.description}, {"scene", scene}});
     } catch (const std::exception&) {
       // an unreadable preset is not offered
     }
@@ -219,10 +220,11 @@ LoadedScene RunManager::scene_from_body(const json& body) const {
                                 "limit of " + std::to_string(opt_.max_particles) +
                                 " (hopper serve --max-particles)");
   }
-  if (loaded.resolved.contains("averaging") && loaded.resolved["averaging"].contains("grid")) {
-    const json& g = loaded.resolved["averaging"]["grid"];
-    const double h = g.value("spacing", 1.0);
-    const double cells = (g.value("r_max", 0.0) / h) * ((g.value("z_max", 0.0) - g.value("z_min", 0.0)) / h);
+  {
+    // The grid's point count, from its extent (not built: a hostile spacing would make it huge).
+    const FieldGrid& g = loaded.scene.averaging.grid;
+    const double cells =
+        (std::floor(g.r_max / g.spacing) + 1) * (std::floor((g.z_max - g.z_min) / g.spacing) + 1);
     if (cells > kMaxGridCells) {
       throw ServiceError(400, "averaging.grid.spacing: the grid would have " +
                                   std::to_string(static_cast<long long>(cells)) +

@@ -26,7 +26,7 @@
 #include "sim/neighbor_list.hpp"
 #include "sim/pair_batch.hpp"
 #include "sim/particles.hpp"
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 #include "sim/snapshot.hpp"
 #include "sim/walls/wall.hpp"
 

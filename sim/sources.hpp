@@ -5,7 +5,7 @@
 #include <stdexcept>
 #include <vector>
 
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 
 namespace hopper {
 

@@ -7,7 +7,7 @@
 
 #include <cmath>
 
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 
 namespace hopper {
 

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 #include "sim/vec.hpp"
 #include "sim/walls/bottom.hpp"
 #include "sim/walls/cylinder.hpp"

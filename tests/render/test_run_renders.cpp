@@ -64,6 +64,8 @@ TEST(RunRenders, KindsAreSpecsInItsOrder) {
 void make_run_dir(const fs::path& dir) {
   write_json_file((dir / "scene.json").string(),
                   {{"name", "synthetic"},
+                   {"particles", {{"fill", {{"count", 10}}}}},
+                   {"stages", {{{"duration", 1.0}}}},
                    {"hopper", {{"diameter", 10.0}, {"orifice_diameter", 3.0}, {"height", 12.0}}},
                    {"averaging", {{"kernel", "sb"}, {"spatial_width", 2.0}, {"temporal_width", 1.0}}},
                    {"render", {{"times", {10.0}}, {"images", {"particles"}}, {"width", 160},
@@ -148,7 +150,10 @@ TEST(RunRenders, MissingInputsAreInputErrors) {
   test::TempDir dir("hopper_run_renders");
   const std::string run = dir.path().string();
   EXPECT_THROW(ensure_run_image(run, "particles", 1.0), RenderInputError);  // no scene.json
-  write_json_file((dir.path() / "scene.json").string(), {{"name", "empty"}});
+  write_json_file((dir.path() / "scene.json").string(),
+                  {{"name", "empty"},
+                   {"particles", {{"list", {{{"position", {0.0, 0.0, 0.0}}, {"diameter", 1.0}}}}}},
+                   {"stages", {{{"duration", 1.0}}}}});
   EXPECT_THROW(ensure_run_image(run, "particles", 1.0), RenderInputError);
   EXPECT_THROW(ensure_run_image(run, "density", 1.0), RenderInputError);
   EXPECT_THROW(ensure_run_vtu(run, "fields", 1.0), RenderInputError);

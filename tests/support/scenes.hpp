@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "sim/scene.hpp"
+#include "scene/scene.hpp"
 #include "sim/simulation.hpp"
 
 namespace hopper::test {

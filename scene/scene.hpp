@@ -1,11 +1,14 @@
-// The scene: a plain value that fully describes one run (SPEC.md, "Scene (JSON)").
+// The scene: a plain value that fully describes one run (SPEC.md, "Scene (JSON)"), every
+// section of it, with its defaults here (STYLE.md 12). io/scene_json.* alone reads it from JSON:
+// it checks every key, fills the defaults below (and the few derived from other sections, which
+// it documents), and everything else reads these fields.
 //
 // Units are the paper's dimensionless ones: length in d (the largest particle diameter), time in
 // sqrt(d/g), mass in rho_p*pi*d^3/6 (a diameter-1 sphere of density 6/pi has mass 1), stress in
 // pi*rho_p*d*g/6. Every field below states its unit in those terms.
 //
-// sim/ only reads this struct. Reading it from JSON, checking ranges and filling defaults lives
-// in io/scene_json.* so that sim/ needs nothing but the standard library and Eigen.
+// Header-only and free of dependencies beyond the standard library, so that every layer can
+// take it: sim/ the simulation part, analysis/ the averaging section, render/ the render section.
 #pragma once
 
 #include <array>
@@ -13,6 +16,9 @@
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "scene/averaging.hpp"
+#include "scene/render.hpp"
 
 namespace hopper {
 
@@ -32,6 +38,8 @@ struct MaterialDef {
   double rolling_stiffness = 1.0;
   double normal_damping = 0.3;      // c_n of eq. 4 [-]
   double tangential_damping = 0.3;  // c_t of eq. 6 [-]
+
+  bool operator==(const MaterialDef&) const = default;
 };
 
 enum class WallType { Plane, Cylinder, Bottom };
@@ -45,6 +53,8 @@ struct WallDef {
   double z_min = 0, z_max = 0;         // cylinder: axial extent [d]
   double z = 0;                        // bottom: height of the plate [d]
   double orifice_radius = 0;           // bottom: radius of the central hole [d]; 0 = none
+
+  bool operator==(const WallDef&) const = default;
 };
 
 struct HopperDef {
@@ -52,6 +62,8 @@ struct HopperDef {
   double orifice_diameter = 0;  // D0 [d]
   double height = 0;            // of the cylinder wall above the bottom [d]
   double wall_friction = 0.5;   // mu_w [-]
+
+  bool operator==(const HopperDef&) const = default;
 };
 
 struct ParticleInit {
@@ -59,6 +71,8 @@ struct ParticleInit {
   double diameter = 1;                  // [d]
   Vec3Array velocity{0, 0, 0};          // [sqrt(g d)]
   Vec3Array angular_velocity{0, 0, 0};  // [1 / sqrt(d/g)]
+
+  bool operator==(const ParticleInit&) const = default;
 };
 
 enum class SourceKind { Fill, List, File };
@@ -71,6 +85,8 @@ struct FillDef {
   // Volume fraction of the loose random packing the fill inserts into (the region's height
   // follows from it); random sequential insertion jams near 0.38.
   double volume_fraction = 0.3;
+
+  bool operator==(const FillDef&) const = default;
 };
 
 struct ParticleSource {
@@ -82,6 +98,8 @@ struct ParticleSource {
   // The list is a physical state (read from a snapshot): continued exactly as it is, overlaps
   // included. Otherwise the overlaps of a list or file are released gradually.
   bool physical_state = false;
+
+  bool operator==(const ParticleSource&) const = default;
 };
 
 struct StageDef {
@@ -92,12 +110,16 @@ struct StageDef {
   std::optional<double> max_duration;          // [sqrt(d/g)]
   // With `until`: the condition is not checked before this (a discharge starts at rest) [sqrt(d/g)]
   std::optional<double> min_duration;
+
+  bool operator==(const StageDef&) const = default;
 };
 
 struct OutputDef {
   double snapshot_interval = 1.0;  // [sqrt(d/g)]; 0 = no snapshots
   bool contacts = false;           // store contact lists with snapshots
   double series_interval = 0.1;    // rows of series.csv [sqrt(d/g)]
+
+  bool operator==(const OutputDef&) const = default;
 };
 
 // Which terms of the model are simulated. Resolved once from the scene (an effect that the
@@ -110,10 +132,13 @@ struct EffectsDef {
   bool rolling_friction = true;    // eq. 8
   bool gravity = true;
   bool walls = true;
+
+  bool operator==(const EffectsDef&) const = default;
 };
 
 struct Scene {
   std::string name = "scene";
+  std::string description;  // free text, shown with the presets
   std::uint64_t seed = 1;
   double time_step = 0.001;  // [sqrt(d/g)]
   Vec3Array gravity{0, 0, -1};  // [g]
@@ -124,8 +149,12 @@ struct Scene {
   double removal_z = -5;  // [d]
   std::vector<StageDef> stages;
   OutputDef output;
+  AveragingSettings averaging;  // no times: no averaging
+  RenderDef render;             // no times: nothing drawn during the run
   EffectsDef effects;
   std::string preset;  // name of the bundled scene it came from, if any
+
+  bool operator==(const Scene&) const = default;
 };
 
 }  // namespace hopper
