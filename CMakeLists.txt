@@ -88,12 +88,19 @@ add_executable(hopper_render_bench bench/render_bench.cpp)
 hopper_target(hopper_render_bench)
 target_link_libraries(hopper_render_bench PRIVATE hopper_render hopper_io)
 
-# app/: the command line (run, validate, bench).
+# run/: one run of a scene (stages, the outputs and their schedule, the render thread), and
+# the averaging replay. What app/ and server/ both use.
+file(GLOB_RECURSE RUN_SOURCES CONFIGURE_DEPENDS run/*.cpp)
+add_library(hopper_run STATIC ${RUN_SOURCES})
+hopper_target(hopper_run)
+target_link_libraries(hopper_run PUBLIC hopper_render hopper_io hopper_analysis)
+
+# app/: the command line (run, validate, bench, average, serve).
 file(GLOB APP_LIB_SOURCES CONFIGURE_DEPENDS app/*.cpp)
 list(FILTER APP_LIB_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
 add_library(hopper_app STATIC ${APP_LIB_SOURCES})
 hopper_target(hopper_app)
-target_link_libraries(hopper_app PUBLIC hopper_render hopper_io hopper_analysis)
+target_link_libraries(hopper_app PUBLIC hopper_run)
 
 # server/: the HTTP service (`hopper serve`), the only place HTTP appears. Debian's cpp-httplib is
 # a compiled library; its header must see the feature macros it was built with (pkg-config's
@@ -103,7 +110,7 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 file(GLOB SERVER_SOURCES CONFIGURE_DEPENDS server/*.cpp)
 add_library(hopper_server STATIC ${SERVER_SOURCES})
 hopper_target(hopper_server)
-target_link_libraries(hopper_server PUBLIC hopper_app hopper_render PRIVATE PkgConfig::HTTPLIB)
+target_link_libraries(hopper_server PUBLIC hopper_run PRIVATE PkgConfig::HTTPLIB)
 
 add_executable(hopper app/main.cpp)
 hopper_target(hopper)

@@ -57,19 +57,7 @@ SamplePlan::SamplePlan(std::vector<double> times, const AveragingSettings& s)
   targets_.erase(std::unique(targets_.begin(), targets_.end(), same_time), targets_.end());
 }
 
-// ---- SampleClock --------------------------------------------------------------------------
-
-bool SampleClock::due(double t, double half_step) {
-  // Grid times already behind (none should be, with steps 2 half_step apart) are passed.
-  while (next_ < targets_.size() && targets_[next_] < t - half_step) ++next_;
-  if (next_ >= targets_.size() || targets_[next_] > t + half_step) return false;
-  while (next_ < targets_.size() && targets_[next_] <= t + half_step) ++next_;
-  return true;
-}
-
-double SampleClock::next() const {
-  return done() ? std::numeric_limits<double>::infinity() : targets_[next_];
-}
+// ---- Replays ------------------------------------------------------------------------------
 
 std::vector<std::size_t> select_stored_samples(const SamplePlan& plan,
                                                const std::vector<double>& times) {
@@ -118,7 +106,7 @@ bool Averager::push(std::shared_ptr<const Snapshot> sample, const std::function<
                     double period) {
   const double t = sample->discharge_time;
   std::unique_lock lk(m_);
-  if (failed_) throw AveragingError(error_);
+  if (failed_) throw AveragingError(error_kind_, error_);
   if (closed_ || abandon_) return false;
   if (t < last_pushed_ && !same_time(t, last_pushed_)) {
     throw std::invalid_argument("averager: samples must come in order of discharge time (got " +
@@ -143,7 +131,7 @@ bool Averager::push(std::shared_ptr<const Snapshot> sample, const std::function<
     }
     status_.waiting = false;
     status_.wait_seconds += std::chrono::duration<double>(clock_type::now() - start).count();
-    if (failed_) throw AveragingError(error_);
+    if (failed_) throw AveragingError(error_kind_, error_);
     if (abandon_ || queue_.size() >= opt_.queue_capacity) return false;  // stopping
   }
   last_pushed_ = t;
@@ -179,7 +167,7 @@ void Averager::finish(const std::function<void()>& on_wait, double period) {
   }
   join_thread();
   std::lock_guard lk(m_);
-  if (failed_) throw AveragingError(error_);
+  if (failed_) throw AveragingError(error_kind_, error_);
 }
 
 void Averager::stop() {
@@ -231,6 +219,9 @@ void Averager::run() {
     std::lock_guard lk(m_);
     failed_ = true;
     error_ = std::string("averaging failed: ") + e.what();
+    // What went wrong decides the kind; a plain exception here is a file that failed.
+    const auto* f = dynamic_cast<const Failure*>(&e);
+    error_kind_ = f ? f->kind : FailureKind::InputOutput;
   }
   {
     std::lock_guard lk(m_);

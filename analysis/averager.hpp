@@ -6,9 +6,9 @@
 // K = floor(h / dt_s), h the temporal kernel's support (L_t for sb, lucy and heaviside, 3 L_t for
 // gaussian; with L_t = 0 only k = 0). Each window has its own grid, centred on T, so that its
 // weights are symmetric and T itself is a sample; windows whose grids coincide share samples.
-// The SamplePlan holds these grids; the simulation thread asks a SampleClock at each step
-// whether a grid time has come (the step nearest it), and the replay of a finished run picks the
-// stored snapshot nearest each grid time (select_stored_samples).
+// The SamplePlan holds these grids; a run samples at the step nearest each grid time (its
+// trigger, run/outputs/averaging_output.hpp), and the replay of a finished run picks the stored
+// snapshot nearest each grid time (select_stored_samples).
 //
 // The thread. Samples arrive through a bounded queue (Averager::push blocks while it is full: a
 // sample is never dropped, the simulation waits). The averager keeps only the samples a pending
@@ -46,6 +46,7 @@
 #include <vector>
 
 #include "analysis/fields.hpp"
+#include "scene/failure.hpp"
 #include "sim/snapshot.hpp"
 
 namespace hopper {
@@ -74,23 +75,6 @@ class SamplePlan {
   double interval_, half_width_;
   int half_count_;
   std::vector<double> targets_;
-};
-
-// When a stepping simulation takes its samples: the step nearest each grid time.
-class SampleClock {
- public:
-  explicit SampleClock(const SamplePlan& plan) : targets_(plan.targets()) {}
-  // Whether a sample is due at a step at discharge time `t`, steps being 2 `half_step` apart:
-  // whether a grid time not yet sampled lies within half_step of t. Advances past it. Call
-  // with non-decreasing t.
-  bool due(double t, double half_step);
-  bool done() const { return next_ >= targets_.size(); }
-  // The next grid time to sample (infinity when done).
-  double next() const;
-
- private:
-  std::vector<double> targets_;
-  std::size_t next_ = 0;
 };
 
 // For a replay over stored snapshots at (non-decreasing) discharge times `times`: the indices of
@@ -127,7 +111,7 @@ struct AveragerOptions {
   double density = 1.909859317102744;  // particle density rho_p [m/d^3], for masses
   std::size_t queue_capacity = 4;      // samples
   // How far from its grid time a sample may be and still stand for it: half the time step for
-  // a run (SampleClock's step nearest), dt_s / 2 for a replay. 0: dt_s / 2.
+  // a run (the step nearest), dt_s / 2 for a replay. 0: dt_s / 2.
   double match_tolerance = 0;
   // Called in the averager thread with each frame, in order of T: writes it. An exception
   // stops the averager (push and finish then throw AveragingError with its message).
@@ -142,8 +126,8 @@ struct AveragerOptions {
 };
 
 // The averager thread failed (compute_frame or on_frame threw). what() says why.
-struct AveragingError : std::runtime_error {
-  using std::runtime_error::runtime_error;
+struct AveragingError : Failure {
+  AveragingError(FailureKind k, const std::string& what) : Failure(k, what) {}
 };
 
 class Averager {
@@ -200,6 +184,7 @@ class Averager {
   double last_pushed_ = -INFINITY;
   bool closed_ = false, abandon_ = false, failed_ = false;
   std::string error_;
+  FailureKind error_kind_ = FailureKind::InputOutput;
   std::thread thread_;
 };
 

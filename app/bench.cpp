@@ -9,10 +9,11 @@
 
 #include "analysis/averager.hpp"
 #include "analysis/fields.hpp"
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/snapshot_h5.hpp"
 #include "sim/simulation.hpp"
-#include "sim/stage_runner.hpp"
+#include "run/stage_runner.hpp"
 
 namespace hopper {
 

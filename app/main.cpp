@@ -10,7 +10,8 @@
 #include "app/bench.hpp"
 #include "app/cli.hpp"
 #include "app/progress.hpp"
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/scene_json.hpp"
 #include "server/http_server.hpp"
 #include "sim/simulation.hpp"
@@ -105,10 +106,9 @@ int cmd_run(const hopper::Args& a) {
   std::signal(SIGTERM, on_signal);
   const hopper::RunStatus st = hopper::run_scene(s, opt);
   progress.finish();
-  if (st.state == "failed") {
+  if (st.state == hopper::RunState::Failed) {
     std::cerr << "hopper run: " << st.error << "\n";
-    // A failure of the averaging thread (e.g. fields.h5 not writable) is not numerical.
-    return st.error.rfind("averaging failed", 0) == 0 ? 1 : hopper::kRunNumericalFailure;
+    return hopper::exit_code(st.failure.value_or(hopper::FailureKind::InputOutput));
   }
   std::cerr << "hopper run: " << st.state << " at t=" << st.time << ", " << st.particles
             << " particles, " << st.discharged << " discharged; output in " << opt.out_dir
@@ -123,7 +123,7 @@ int cmd_run(const hopper::Args& a) {
     }
     std::cerr << "\n";
   }
-  return st.state == "finished" ? 0 : 1;
+  return st.state == hopper::RunState::Finished ? 0 : 1;
 }
 
 // Replays the averaging of a finished run over its stored snapshots into DIR/fields.h5.
@@ -255,15 +255,10 @@ int main(int argc, char** argv) {
   } catch (const hopper::UsageError& e) {
     std::cerr << "hopper: " << e.what() << "\n" << kUsage;
     return 2;
-  } catch (const hopper::SceneError& e) {
-    std::cerr << "hopper: invalid scene: " << e.what() << "\n";
-    return 2;
-  } catch (const hopper::SourceError& e) {
-    std::cerr << "hopper: invalid scene: " << e.what() << "\n";
-    return 2;
-  } catch (const hopper::NumericalFailure& e) {
-    std::cerr << "hopper: " << e.what() << "\n";
-    return 3;
+  } catch (const hopper::Failure& e) {
+    std::cerr << "hopper: " << (e.kind == hopper::FailureKind::InvalidInput ? "invalid scene: " : "")
+              << e.what() << "\n";
+    return hopper::exit_code(e.kind);
   } catch (const std::exception& e) {
     std::cerr << "hopper: " << e.what() << "\n";
     return 1;

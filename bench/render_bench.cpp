@@ -21,7 +21,6 @@
 #include "io/scene_json.hpp"
 #include "render/images.hpp"
 #include "render/osmesa_context.hpp"
-#include "render/render_queue.hpp"
 #include "render/run_renders.hpp"
 #include "render/vtu_files.hpp"
 #include "sim/simulation.hpp"

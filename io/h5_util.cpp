@@ -6,10 +6,12 @@
 #include <stdexcept>
 #include <thread>
 
+#include "scene/failure.hpp"
+
 namespace hopper::h5 {
 
 void fail(const std::string& path, const std::string& what) {
-  throw std::runtime_error(path + ": " + what);
+  throw IoError(path + ": " + what);
 }
 
 std::string error_stack() {
@@ -32,6 +34,30 @@ std::string error_stack() {
   return acc.text;
 }
 
+bool lock_contention() {
+  // Another process's lock: H5E_CANTLOCKFILE (from the file driver's flock). An open of the same
+  // file in this process: HDF5 refuses it itself, before the file driver is asked, so the
+  // innermost error is the file layer's H5E_CANTOPENFILE and no driver error is on the stack
+  // (a file that cannot be opened at all, e.g. for permissions, has the driver's error).
+  struct Seen {
+    bool lock = false, driver = false, innermost_cantopen = false;
+    int count = 0;
+  } seen;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
+        auto& s = *static_cast<Seen*>(data);
+        if (e->min_num == H5E_CANTLOCKFILE) s.lock = true;
+        if (e->maj_num == H5E_VFL) s.driver = true;
+        if (s.count++ == 0) {
+          s.innermost_cantopen = e->maj_num == H5E_FILE && e->min_num == H5E_CANTOPENFILE;
+        }
+        return 0;
+      },
+      &seen);
+  return seen.lock || (seen.innermost_cantopen && !seen.driver);
+}
+
 std::string describe(const H5::Exception& e) {
   std::string msg = e.getFuncName();
   if (!msg.empty()) msg += ": ";
@@ -50,10 +76,8 @@ H5::H5File open_file(const std::string& path, unsigned flags) {
     try {
       return H5::H5File(path, flags);
     } catch (const H5::Exception& e) {
+      const bool busy = lock_contention();
       const std::string stack = error_stack();
-      // Not just "lock": "superblock" contains it.
-      const bool busy = stack.find("unable to lock") != std::string::npos ||
-                        stack.find("already open") != std::string::npos;
       if (!busy || std::chrono::steady_clock::now() > deadline) {
         fail(path, std::string("cannot open for ") + purpose + ": " +
                        (stack.empty() ? describe(e) : stack));

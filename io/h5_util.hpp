@@ -22,6 +22,10 @@ constexpr auto kBusyWait = std::chrono::seconds(10);
 // called right after the failing call: the next HDF5 call (a destructor closing an object
 // included) clears the stack.
 std::string error_stack();
+// Whether this thread's HDF5 error stack says that another open of the file holds it (by the
+// errors' codes: another process's lock, or an open in this process). Call right after the
+// failing call, as error_stack.
+bool lock_contention();
 std::string describe(const H5::Exception& e);
 
 // HDF5 prints every error to stderr by default; errors are reported by exception here. The

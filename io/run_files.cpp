@@ -1,5 +1,7 @@
 #include "io/run_files.hpp"
 
+#include "scene/failure.hpp"
+
 #include <cerrno>
 #include <cinttypes>
 #include <cstring>
@@ -14,15 +16,19 @@ namespace hopper {
 namespace {
 
 [[noreturn]] void fail(const std::string& path, const std::string& what) {
-  throw std::runtime_error(path + ": " + what);
+  throw IoError(path + ": " + what);
 }
 
 std::string errno_text() { return std::strerror(errno); }
 
 // status.json keys that are RunStatus fields (everything else goes to `extra`).
-const char* const kStatusKeys[] = {
-    "state",    "stage",     "stage_index", "time",  "discharge_time", "step",
-    "progress", "particles", "discharged",  "error", "wall_seconds",   "particle_steps_per_s"};
+const char* const kStatusKeys[] = {"state",          "stage",      "stage_index", "time",
+                                   "discharge_time", "step",       "progress",    "particles",
+                                   "discharged",     "error",      "failure",     "wall_seconds",
+                                   "particle_steps_per_s"};
+
+constexpr std::string_view kStateNames[] = {"queued",   "running", "paused",
+                                            "finished", "failed",  "stopped"};
 
 bool is_status_key(const std::string& key) {
   for (const char* k : kStatusKeys) {
@@ -71,9 +77,20 @@ void put_int(std::string& line, std::int64_t v) {
 
 // ---- status.json ---------------------------------------------------------------------------
 
+std::string_view to_string(RunState s) { return kStateNames[static_cast<std::size_t>(s)]; }
+
+std::optional<RunState> run_state_from_string(std::string_view name) {
+  for (std::size_t k = 0; k < std::size(kStateNames); ++k) {
+    if (kStateNames[k] == name) return static_cast<RunState>(k);
+  }
+  return std::nullopt;
+}
+
+std::ostream& operator<<(std::ostream& out, RunState s) { return out << to_string(s); }
+
 nlohmann::json to_json(const RunStatus& s) {
   nlohmann::json j = nlohmann::json::object();
-  j["state"] = s.state;
+  j["state"] = to_string(s.state);
   j["stage"] = s.stage;
   j["stage_index"] = s.stage_index;
   j["time"] = s.time;
@@ -83,6 +100,7 @@ nlohmann::json to_json(const RunStatus& s) {
   j["particles"] = s.particles;
   j["discharged"] = s.discharged;
   if (!s.error.empty()) j["error"] = s.error;
+  if (s.failure) j["failure"] = failure_name(*s.failure);
   j["wall_seconds"] = s.wall_seconds;
   j["particle_steps_per_s"] = s.particle_steps_per_s;
   if (s.extra.is_object()) {
@@ -96,7 +114,15 @@ nlohmann::json to_json(const RunStatus& s) {
 RunStatus status_from_json(const nlohmann::json& j) {
   if (!j.is_object()) throw std::runtime_error("status: not a JSON object");
   RunStatus s;
-  get(j, "state", s.state);
+  std::string state = std::string(to_string(s.state));
+  get(j, "state", state);
+  const std::optional<RunState> known = run_state_from_string(state);
+  if (!known) throw std::runtime_error("status: unknown state \"" + state + "\"");
+  s.state = *known;
+  std::string failure;
+  get(j, "failure", failure);
+  FailureKind kind{};
+  if (!failure.empty() && failure_from_name(failure, kind)) s.failure = kind;
   get(j, "stage", s.stage);
   get(j, "stage_index", s.stage_index);
   get(j, "time", s.time);
@@ -112,6 +138,28 @@ RunStatus status_from_json(const nlohmann::json& j) {
     if (!is_status_key(key)) s.extra[key] = value;
   }
   return s;
+}
+
+nlohmann::json to_json(const RenderQueueStatus& s) {
+  return {{"queued", s.queued},         {"images_written", s.images_written},
+          {"files_written", s.files_written}, {"busy_seconds", s.busy_seconds},
+          {"wait_seconds", s.wait_seconds}, {"errors", s.errors},
+          {"done", s.done}};
+}
+
+nlohmann::json to_json(const AveragerStatus& a, double run_wall_seconds) {
+  return {{"waiting", a.waiting},
+          {"frames_requested", a.frames_requested},
+          {"frames_written", a.frames_written},
+          {"frames_skipped", a.frames_skipped},
+          {"queued", a.queued},
+          {"held", a.held},
+          {"samples", a.samples},
+          {"wait_seconds", a.wait_seconds},
+          {"busy_seconds", a.busy_seconds},
+          {"last_frame_seconds", a.last_frame_seconds},
+          {"done", a.done},
+          {"busy_per_wall", run_wall_seconds > 0 ? a.busy_seconds / run_wall_seconds : 0.0}};
 }
 
 void write_status(const std::string& run_dir, const RunStatus& s) {

@@ -10,13 +10,32 @@
 #include <cstdint>
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <ostream>
 #include <string>
+#include <string_view>
+#include <vector>
+
+#include "analysis/averager.hpp"
+#include "scene/failure.hpp"
 
 namespace hopper {
 
+// The state of a run (status.json "state"). Queued: waiting for a slot; running and paused:
+// being simulated (paused waits between steps); finished, failed and stopped: ended.
+enum class RunState { Queued, Running, Paused, Finished, Failed, Stopped };
+std::string_view to_string(RunState s);
+// nullopt for a name that is not a state.
+std::optional<RunState> run_state_from_string(std::string_view name);
+std::ostream& operator<<(std::ostream& out, RunState s);
+constexpr bool is_active(RunState s) { return s == RunState::Running || s == RunState::Paused; }
+constexpr bool is_final(RunState s) {
+  return s == RunState::Finished || s == RunState::Failed || s == RunState::Stopped;
+}
+
 // status.json.
 struct RunStatus {
-  std::string state = "queued";  // queued, running, paused, finished, failed, stopped
+  RunState state = RunState::Queued;
   std::string stage;             // current stage name
   int stage_index = 0;
   double time = 0;            // since the start [sqrt(d/g)]
@@ -26,6 +45,7 @@ struct RunStatus {
   std::int64_t particles = 0;
   std::int64_t discharged = 0;
   std::string error;                // when failed; the key is left out when empty
+  std::optional<FailureKind> failure;  // when failed: what kind ("failure", failure_name)
   double wall_seconds = 0;          // elapsed wall-clock time [s]
   double particle_steps_per_s = 0;  // particles x steps per wall-clock second
   // Further keys, written after the ones above (a key of the same name as a field above is
@@ -34,6 +54,22 @@ struct RunStatus {
 };
 
 nlohmann::json to_json(const RunStatus& s);
+
+// status.json "render": the run's render thread (run/render_queue.hpp).
+struct RenderQueueStatus {
+  std::size_t queued = 0;           // jobs waiting or being drawn
+  int images_written = 0;           // PNGs
+  int files_written = 0;            // .vtu files
+  double busy_seconds = 0;          // wall time spent drawing and writing [s]
+  double wait_seconds = 0;          // time push waited for room [s]
+  std::vector<std::string> errors;  // "force_network at 10: ..." (a failure does not stop the run)
+  bool done = false;
+};
+nlohmann::json to_json(const RenderQueueStatus& s);
+
+// status.json "averaging": the run's averaging thread (analysis/averager.hpp), with its keep-up
+// ratio busy_per_wall = busy_seconds / the run's wall time so far.
+nlohmann::json to_json(const AveragerStatus& a, double run_wall_seconds);
 // Missing keys keep their defaults. Throws std::runtime_error naming a key of the wrong type.
 RunStatus status_from_json(const nlohmann::json& j);
 

@@ -27,7 +27,7 @@
 namespace hopper {
 
 SceneError::SceneError(std::string path, std::string why)
-    : std::runtime_error(path.empty() ? why : path + ": " + why),
+    : Failure(FailureKind::InvalidInput, path.empty() ? why : path + ": " + why),
       key_path(std::move(path)),
       reason(std::move(why)) {}
 

@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "scene/failure.hpp"
 #include "scene/scene.hpp"
 
 namespace hopper {
@@ -33,7 +34,7 @@ namespace hopper {
 // An invalid scene. what() is "<key_path>: <reason>", e.g.
 // "material.poisson_ratio: must be in (-1, 0.5), got 0.7"; just the reason when the error is not
 // about one key (a scene file that cannot be read or is not JSON).
-struct SceneError : std::runtime_error {
+struct SceneError : Failure {
   SceneError(std::string path, std::string why);
 
   std::string key_path;  // dotted, array indices as numbers: "stages.1.duration"; may be ""

@@ -12,7 +12,6 @@
 #include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
 #include "render/images.hpp"
-#include "render/render_queue.hpp"
 #include "render/vtu_files.hpp"
 
 namespace hopper {

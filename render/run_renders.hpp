@@ -7,6 +7,7 @@
 // renamed into place, so a reader never sees half a file.
 #pragma once
 
+#include <algorithm>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -14,9 +15,37 @@
 #include <string_view>
 #include <vector>
 
+#include "analysis/fields.hpp"
+#include "render/images.hpp"
 #include "scene/render.hpp"
+#include "scene/scene.hpp"
+#include "sim/snapshot.hpp"
 
 namespace hopper {
+
+// What a scene's render section asks for, with the outline of its hopper and the averaging
+// settings the weighting_function draws.
+struct RenderSettings {
+  std::vector<double> times;        // render.times, ascending, duplicates removed
+  std::vector<std::string> images;  // render.images, in SPEC.md's order
+  ImageOptions image;               // width, height, color_by, outline
+  WeightingInput weighting;         // averaging.kernel, spatial_width, temporal_width
+  bool wants(std::string_view kind) const {
+    return std::find(images.begin(), images.end(), kind) != images.end();
+  }
+};
+RenderSettings render_settings(const Scene& scene);
+// The walls of a scene in the r-z plane: `hopper`, or a cylinder and bottom of `walls`.
+Outline outline_from_scene(const Scene& scene);
+
+// RUN_DIR/images/KIND_T.png from in-memory data, T = time_label(discharge time); returns the
+// path. Throws RenderInputError (the data lacks what the kind needs) or std::runtime_error.
+std::string render_snapshot_kind(const std::string& run_dir, const std::string& kind,
+                                 const Snapshot& s, const RenderSettings& settings);
+std::string render_field_kind(const std::string& run_dir, const std::string& kind,
+                              const FieldFrame& f, const RenderSettings& settings);
+std::string render_weighting_kind(const std::string& run_dir, double discharge_time,
+                                  const RenderSettings& settings);
 
 // A run directory lacks what an image or file needs (no snapshot, no contacts stored, no
 // fields frame, an unknown kind). The message says what is missing and where.

@@ -157,4 +157,13 @@ struct Scene {
   bool operator==(const Scene&) const = default;
 };
 
+// Whether a stage after the first opens the orifice: the discharge clock then starts at that
+// opening, and discharge times (averaging.times, render.times) count from there.
+inline bool opens_later(const Scene& s) {
+  for (std::size_t k = 0; k < s.stages.size(); ++k) {
+    if (s.stages[k].open_orifice) return k > 0;
+  }
+  return false;
+}
+
 }  // namespace hopper

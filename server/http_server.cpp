@@ -172,8 +172,7 @@ void HttpServer::Impl::render_file(const Request& req, Response& res, RenderWork
     throw;
   } catch (const std::exception& e) {
     // As for /frames: a run that has just started may have files not yet readable.
-    const std::string state = run->status().state;
-    if (state == "finished" || state == "failed" || state == "stopped") throw;
+    if (is_final(run->status().state)) throw;
     throw ServiceError(404, std::string("nothing to draw from yet: ") + e.what());
   }
   // The run may be deleted between the drawing and here: open the file under the files lock
@@ -227,6 +226,18 @@ void HttpServer::Impl::routes() {
                         {"active", runs.active()},
                         {"queued", runs.queued()},
                         {"max_concurrent", runs.options().max_concurrent}});
+           }));
+
+  // SPEC.md's image kinds, in its order, and what each is drawn from.
+  http.Get("/api/image_kinds", guarded([](const Request&, Response& res) {
+             json kinds = json::array();
+             for (const std::string& k : image_kinds()) {
+               const char* from = is_particle_kind(k) ? "snapshots"
+                                  : is_field_kind(k)  ? "fields"
+                                                      : "settings";
+               kinds.push_back({{"name", k}, {"drawn_from", from}});
+             }
+             send_json(res, 200, kinds);
            }));
 
   http.Get("/api/presets", guarded([this](const Request&, Response& res) {
@@ -285,8 +296,7 @@ void HttpServer::Impl::routes() {
                // A run that has just started has a snapshots.h5 before its first snapshot is
                // complete; what is stored shows at the next poll. A run that ended has no
                // such excuse.
-               const std::string state = run->status().state;
-               if (state == "finished" || state == "failed" || state == "stopped") throw;
+               if (is_final(run->status().state)) throw;
                note = e.what();
              }
              json images = json::object();

@@ -6,7 +6,8 @@
 #include <filesystem>
 #include <system_error>
 
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "server/run_id.hpp"
 
 namespace hopper::server {
@@ -27,11 +28,6 @@ double mtime_seconds(const fs::path& p) {
   if (ec) return 0;
   const auto sys = std::chrono::file_clock::to_sys(t);
   return std::chrono::duration<double>(sys.time_since_epoch()).count();
-}
-
-bool is_active_state(const std::string& s) { return s == "running" || s == "paused"; }
-bool is_final_state(const std::string& s) {
-  return s == "finished" || s == "failed" || s == "stopped";
 }
 
 // Preset names are file stems; only these characters, so a name is never a path.
@@ -114,9 +110,10 @@ void RunManager::recover() {
     } catch (const std::exception&) {
       continue;  // not a run directory we can describe; left alone
     }
-    if (!is_final_state(st.state)) {
-      st.extra["stopped_by"] = "a restart of the service (it was " + st.state + ")";
-      st.state = "stopped";
+    if (!is_final(st.state)) {
+      st.extra["stopped_by"] =
+          "a restart of the service (it was " + std::string(to_string(st.state)) + ")";
+      st.state = RunState::Stopped;
       try {
         write_status(e.path().string(), st);
       } catch (const std::exception&) {
@@ -282,7 +279,7 @@ void RunManager::schedule() {
     {
       // "running" from here on, so pause and stop act on it while it sets up.
       std::lock_guard<std::mutex> rl(run->m_);
-      run->status_.state = "running";
+      run->status_.state = RunState::Running;
     }
     run->thread_ = std::thread([this, run] { execute(run); });
   }
@@ -307,8 +304,10 @@ void RunManager::execute(const std::shared_ptr<Run>& run) {
   } catch (const std::exception& e) {
     // A scene that parses but cannot be set up (a fill that does not fit), or a disk error.
     final_status = run->status();
-    final_status.state = "failed";
+    final_status.state = RunState::Failed;
     final_status.error = e.what();
+    const auto* f = dynamic_cast<const Failure*>(&e);
+    final_status.failure = f ? f->kind : FailureKind::InputOutput;
     try {
       write_status(run->dir, final_status);
     } catch (const std::exception&) {
@@ -359,7 +358,7 @@ json RunManager::list() const {
   for (auto it = runs.begin(); it != runs.end(); ++it) {  // newest first
     const RunStatus s = (*it)->status();
     json j = {{"id", (*it)->id},       {"name", (*it)->name}, {"created", (*it)->created},
-              {"state", s.state},      {"stage", s.stage},
+              {"state", to_string(s.state)}, {"stage", s.stage},
               {"progress", s.progress}, {"time", s.time},
               {"discharge_time", s.discharge_time}, {"step", s.step},
               {"particles", s.particles}, {"discharged", s.discharged},
@@ -370,7 +369,7 @@ json RunManager::list() const {
   return out;
 }
 
-json RunManager::wait_for(Run& run, bool (*done)(const std::string& state)) {
+json RunManager::wait_for(Run& run, bool (*done)(RunState state)) {
   std::unique_lock<std::mutex> lock(run.m_);
   run.changed_.wait_for(lock, std::chrono::duration<double>(opt_.control_wait),
                         [&] { return done(run.status_.state); });
@@ -382,26 +381,26 @@ json RunManager::pause(const std::string& id) {
   std::shared_ptr<Run> run = get(id);
   {
     std::lock_guard<std::mutex> lock(run->m_);
-    if (run->status_.state != "running") {
-      throw ServiceError(409, "run " + id + " is " + run->status_.state +
+    if (run->status_.state != RunState::Running) {
+      throw ServiceError(409, "run " + id + " is " + std::string(to_string(run->status_.state)) +
                                   "; only a running run can be paused");
     }
     run->pause_ = true;
   }
-  return wait_for(*run, [](const std::string& s) { return s != "running"; });
+  return wait_for(*run, [](RunState s) { return s != RunState::Running; });
 }
 
 json RunManager::resume(const std::string& id) {
   std::shared_ptr<Run> run = get(id);
   {
     std::lock_guard<std::mutex> lock(run->m_);
-    if (run->status_.state != "paused") {
-      throw ServiceError(409, "run " + id + " is " + run->status_.state +
+    if (run->status_.state != RunState::Paused) {
+      throw ServiceError(409, "run " + id + " is " + std::string(to_string(run->status_.state)) +
                                   "; only a paused run can be resumed");
     }
     run->pause_ = false;
   }
-  return wait_for(*run, [](const std::string& s) { return s != "paused"; });
+  return wait_for(*run, [](RunState s) { return s != RunState::Paused; });
 }
 
 json RunManager::stop(const std::string& id) {
@@ -413,7 +412,7 @@ json RunManager::stop(const std::string& id) {
     if (q != queue_.end()) {  // never started: stopped at once
       queue_.erase(q);
       std::lock_guard<std::mutex> rl(run->m_);
-      run->status_.state = "stopped";
+      run->status_.state = RunState::Stopped;
       run->scene_.reset();
       try {
         write_status(run->dir, run->status_);
@@ -426,12 +425,13 @@ json RunManager::stop(const std::string& id) {
   if (stopped_in_queue) return status_json(*run);
   {
     std::lock_guard<std::mutex> lock(run->m_);
-    if (!is_active_state(run->status_.state)) {
-      throw ServiceError(409, "run " + id + " is " + run->status_.state + "; it cannot be stopped");
+    if (!is_active(run->status_.state)) {
+      throw ServiceError(409, "run " + id + " is " + std::string(to_string(run->status_.state)) +
+                                  "; it cannot be stopped");
     }
     run->stop_ = true;
   }
-  return wait_for(*run, [](const std::string& s) { return is_final_state(s); });
+  return wait_for(*run, [](RunState s) { return is_final(s); });
 }
 
 void RunManager::remove(const std::string& id) {
@@ -459,7 +459,7 @@ void RunManager::shutdown() {
     shutting_down_ = true;
     for (const std::shared_ptr<Run>& run : queue_) {
       std::lock_guard<std::mutex> rl(run->m_);
-      run->status_.state = "stopped";
+      run->status_.state = RunState::Stopped;
       run->scene_.reset();
       try {
         write_status(run->dir, run->status_);

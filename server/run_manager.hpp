@@ -1,5 +1,5 @@
 // The service's runs (SPEC.md "HTTP API", "A run directory"): each run in its own directory of
-// the data directory, named by its id, simulated by run_scene (app/run_job.hpp) on a thread of
+// the data directory, named by its id, simulated by run_scene (run/run.hpp) on a thread of
 // its own. At most max_concurrent runs are simulated at once; the others wait in a queue in
 // order of creation (state "queued"). Pause, resume and stop set the run's atomics, which the
 // simulation checks between steps, and wait (a bounded time) until its status says so.
@@ -138,7 +138,7 @@ class RunManager {
   void execute(const std::shared_ptr<Run>& run);
   LoadedScene scene_from_body(const nlohmann::json& body) const;
   std::vector<std::string> preset_names() const;
-  nlohmann::json wait_for(Run& run, bool (*done)(const std::string& state));
+  nlohmann::json wait_for(Run& run, bool (*done)(RunState state));
 
   ManagerOptions opt_;
   mutable std::mutex m_;

@@ -26,6 +26,7 @@
 #include "sim/neighbor_list.hpp"
 #include "sim/pair_batch.hpp"
 #include "sim/particles.hpp"
+#include "scene/failure.hpp"
 #include "scene/scene.hpp"
 #include "sim/snapshot.hpp"
 #include "sim/walls/wall.hpp"
@@ -35,8 +36,8 @@ namespace hopper {
 // A run that can no longer be trusted: NaN, a particle moving impossibly fast, or overlaps far
 // beyond what the contact law is meant for. `what()` names the particle, the time and a safe
 // time step.
-struct NumericalFailure : std::runtime_error {
-  using std::runtime_error::runtime_error;
+struct NumericalFailure : Failure {
+  explicit NumericalFailure(const std::string& what) : Failure(FailureKind::Numerical, what) {}
 };
 
 struct Energies {

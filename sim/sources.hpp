@@ -5,13 +5,14 @@
 #include <stdexcept>
 #include <vector>
 
+#include "scene/failure.hpp"
 #include "scene/scene.hpp"
 
 namespace hopper {
 
 // A source that cannot be realised (a fill that does not fit): a scene error, exit 2.
-struct SourceError : std::invalid_argument {
-  using std::invalid_argument::invalid_argument;
+struct SourceError : Failure {
+  explicit SourceError(const std::string& what) : Failure(FailureKind::InvalidInput, what) {}
 };
 
 // Deterministic uniform numbers from the scene's seed; the same on every platform (unlike the

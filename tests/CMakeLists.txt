@@ -3,7 +3,7 @@ include(GoogleTest)
 
 # Fast unit tests (default label "unit") and long physics validations (label "physics") are
 # separate binaries so that `ctest -L unit` stays quick.
-file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
+file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp)
 file(GLOB PHYSICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/physics/*.cpp)
 
 add_executable(hopper_unit_tests ${UNIT_TESTS})

@@ -4,7 +4,15 @@
 'use strict';
 
 const $ = (id) => document.getElementById(id);
-const PARTICLE_KINDS = ['particles', 'velocity_vectors', 'force_network'];
+// Run states (status.json "state"), named once.
+const STATE = Object.freeze({
+  QUEUED: 'queued', RUNNING: 'running', PAUSED: 'paused',
+  FINISHED: 'finished', FAILED: 'failed', STOPPED: 'stopped',
+});
+const ACTIVE = [STATE.RUNNING, STATE.PAUSED];
+// Image kinds and what each is drawn from ("snapshots", "fields" or "settings"), from
+// GET /api/image_kinds: the service's one list.
+let kindSource = {};
 const FILES = ['scene.json', 'status.json', 'series.csv', 'snapshots.h5', 'fields.h5'];
 const POLL_RUNS_MS = 1000;
 const POLL_FRAMES_MS = 2500;
@@ -159,9 +167,9 @@ function runItem(run) {
       `${run.particles} in, ${run.discharged} out · ${(100 * run.progress).toFixed(1)} %`;
   li.querySelector('.error').textContent = run.error || '';
   const can = {
-    pause: run.state === 'running',
-    resume: run.state === 'paused',
-    stop: ['queued', 'running', 'paused'].includes(run.state),
+    pause: run.state === STATE.RUNNING,
+    resume: run.state === STATE.PAUSED,
+    stop: run.state === STATE.QUEUED || ACTIVE.includes(run.state),
     delete: true,
   };
   for (const b of li.querySelectorAll('button')) b.disabled = !can[b.dataset.action];
@@ -182,8 +190,8 @@ async function refreshRuns() {
   const items = list.map(runItem);
   ul.replaceChildren(...items);
   $('no-runs').hidden = list.length > 0;
-  const active = list.filter((r) => r.state === 'running' || r.state === 'paused').length;
-  const queued = list.filter((r) => r.state === 'queued').length;
+  const active = list.filter((r) => ACTIVE.includes(r.state)).length;
+  const queued = list.filter((r) => r.state === STATE.QUEUED).length;
   $('health').textContent = `${list.length} runs · ${active} active · ${queued} queued`;
   $('health').className = 'health ok';
   if (selected) {
@@ -235,8 +243,8 @@ function select(id) {
 
 function timesFor(kind) {
   if (!frames) return [];
-  if (PARTICLE_KINDS.includes(kind)) return frames.snapshots;
-  if (kind === 'weighting_function') return [];
+  if (kindSource[kind] === 'snapshots') return frames.snapshots;
+  if (kindSource[kind] === 'settings') return [];
   return frames.fields;
 }
 
@@ -278,7 +286,7 @@ function updateFiles() {
   const t = currentTime();
   const pick = (times) => (t !== null && times.includes(t) ? t : times[times.length - 1]);
   if (tSnap) {
-    const ts = PARTICLE_KINDS.includes(kind) ? pick(tSnap) : tSnap[tSnap.length - 1];
+    const ts = kindSource[kind] === 'snapshots' ? pick(tSnap) : tSnap[tSnap.length - 1];
     for (const what of ['particles', 'contacts']) {
       const li = el('li');
       li.append(link(`${base}/${what}.vtu?t=${ts}`, `${what}.vtu`), el('span', 'size', ` t = ${fmt(ts, 3)}`));
@@ -286,7 +294,7 @@ function updateFiles() {
     }
   }
   if (tField) {
-    const tf = !PARTICLE_KINDS.includes(kind) ? pick(tField) : tField[tField.length - 1];
+    const tf = kindSource[kind] !== 'snapshots' ? pick(tField) : tField[tField.length - 1];
     const li = el('li');
     li.append(link(`${base}/fields.vtu?t=${tf}`, 'fields.vtu'), el('span', 'size', ` t = ${fmt(tf, 3)}`));
     ul.append(li);
@@ -306,8 +314,8 @@ async function loadFrames() {
   if (id !== selected) return;
   frames = f;
   const kindSel = $('kind');
-  if (kindSel.options.length === 0) {
-    for (const k of f.image_kinds) kindSel.append(new Option(k.replace(/_/g, ' '), k));
+  if (kindSel.options.length === 0 && Object.keys(kindSource).length > 0) {
+    for (const k of Object.keys(kindSource)) kindSel.append(new Option(k.replace(/_/g, ' '), k));
     kindSel.value = 'particles';
   }
   updateSlider();
@@ -320,8 +328,8 @@ async function showImage() {
   const kind = $('kind').value;
   const times = timesFor(kind);
   const t = currentTime();
-  if (kind !== 'weighting_function' && times.length === 0) {
-    $('image-note').textContent = PARTICLE_KINDS.includes(kind)
+  if (kindSource[kind] !== 'settings' && times.length === 0) {
+    $('image-note').textContent = kindSource[kind] === 'snapshots'
         ? 'no snapshot stored yet' : 'no fields frame yet (the averaging writes them at averaging.times)';
     return;
   }
@@ -373,6 +381,9 @@ function init() {
     showImage();
   });
   loadPresets().catch((e) => { $('form-error').textContent = `presets: ${e.message}`; });
+  api('/api/image_kinds').then((kinds) => {
+    kindSource = Object.fromEntries(kinds.map((k) => [k.name, k.drawn_from]));
+  }).catch((e) => { $('image-note').textContent = `image kinds: ${e.message}`; });
   refreshRuns();
   setInterval(refreshRuns, POLL_RUNS_MS);
   setInterval(loadFrames, POLL_FRAMES_MS);

@@ -6,7 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/scene_json.hpp"
 #include "sim/sources.hpp"
 #include "tests/support/scenes.hpp"
@@ -141,7 +142,7 @@ TEST(SettledColumn, WallsCarryTheWholeWeightInSeriesCsv) {
   opt.out_dir = dir;
   opt.threads = 2;
   const RunStatus st = run_scene(scene, opt);
-  ASSERT_EQ(st.state, "finished");
+  ASSERT_EQ(st.state, RunState::Finished);
   ASSERT_LT(st.time, 200.0) << "did not settle";
 
   const SeriesCsv series = read_series_csv(dir + "/series.csv");

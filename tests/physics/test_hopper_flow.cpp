@@ -8,7 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
@@ -53,7 +54,7 @@ RunStatus* SmallHopper::status_ = nullptr;
 // density, d the mean diameter; the steady rate is the slope of the discharged mass over the
 // 10-60% window. Within 20%.
 TEST_F(SmallHopper, DischargeRateWithinTwentyPercentOfBeverloo) {
-  ASSERT_EQ(status_->state, "finished") << status_->error;
+  ASSERT_EQ(status_->state, RunState::Finished) << status_->error;
   const auto& packing = status_->extra["packing"];
   const double rho_b = packing["bulk_density"].get<double>();
   ASSERT_GT(rho_b, 0.5);

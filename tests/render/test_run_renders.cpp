@@ -7,7 +7,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/fields_h5.hpp"
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
@@ -207,7 +208,7 @@ TEST(RunRenders, ARunRendersAtRenderTimesOnItsRenderThread) {
   o.threads = 1;
   o.out_dir = with.path().string();
   const RunStatus st = run_scene(parse_scene(small_scene(true), ""), o);
-  ASSERT_EQ(st.state, "finished") << st.error;
+  ASSERT_EQ(st.state, RunState::Finished) << st.error;
   ASSERT_TRUE(st.extra.contains("render"));
   const nlohmann::json& r = st.extra["render"];
   EXPECT_TRUE(r["errors"].empty()) << r.dump();
@@ -239,7 +240,7 @@ TEST(RunRenders, ARunRendersAtRenderTimesOnItsRenderThread) {
   // The same run without rendering: the same simulation, row for row.
   o.out_dir = without.path().string();
   const RunStatus plain = run_scene(parse_scene(small_scene(false), ""), o);
-  ASSERT_EQ(plain.state, "finished");
+  ASSERT_EQ(plain.state, RunState::Finished);
   EXPECT_EQ(text_of(with.path() / "series.csv"), text_of(without.path() / "series.csv"));
   EXPECT_EQ(plain.discharged, st.discharged);
   EXPECT_EQ(plain.step, st.step);
@@ -255,7 +256,7 @@ TEST(RunRenders, ARenderFailureIsLoggedAndDoesNotFailTheRun) {
   o.threads = 1;
   o.out_dir = dir.path().string();
   const RunStatus st = run_scene(parse_scene(j, ""), o);
-  EXPECT_EQ(st.state, "finished");
+  EXPECT_EQ(st.state, RunState::Finished);
   const nlohmann::json& errors = st.extra["render"]["errors"];
   ASSERT_EQ(errors.size(), 1u);
   EXPECT_NE(errors[0].get<std::string>().find("particles at 0.1"), std::string::npos);

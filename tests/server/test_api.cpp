@@ -215,7 +215,7 @@ TEST(Api, RunLimits) {
   ASSERT_FALSE(a.empty());
   ASSERT_FALSE(b.empty());
   EXPECT_EQ(run_status(*c, b)["state"], "queued");
-  EXPECT_EQ(read_status((s.data_dir() / b).string()).state, "queued");
+  EXPECT_EQ(read_status((s.data_dir() / b).string()).state, RunState::Queued);
   expect_error(c->Post("/api/runs", long_scene("c").dump(), "application/json"), 503, "waiting");
 
   // A queued run stops at once; then a third fits the queue, and a fourth hits the stored limit.
@@ -223,7 +223,7 @@ TEST(Api, RunLimits) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(body_json(r)["state"], "stopped");
-  EXPECT_EQ(read_status((s.data_dir() / b).string()).state, "stopped");
+  EXPECT_EQ(read_status((s.data_dir() / b).string()).state, RunState::Stopped);
   const std::string d = create_run(*c, long_scene("d"));
   ASSERT_FALSE(d.empty());
   expect_error(c->Post("/api/runs", tiny_scene("e").dump(), "application/json"), 429, "delete");

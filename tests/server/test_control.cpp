@@ -60,7 +60,7 @@ TEST(Control, PauseResumeStopWithinAFractionOfASecond) {
   const std::int64_t held = body_json(r)["step"];
   std::this_thread::sleep_for(300ms);
   EXPECT_EQ(run_status(*c, id)["step"], held) << "advanced while paused";
-  EXPECT_EQ(read_status((s.data_dir() / id).string()).state, "paused");
+  EXPECT_EQ(read_status((s.data_dir() / id).string()).state, RunState::Paused);
 
   t0 = clock_type::now();
   r = c->Post("/api/runs/" + id + "/resume", "", "application/json");
@@ -76,7 +76,7 @@ TEST(Control, PauseResumeStopWithinAFractionOfASecond) {
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200) << r->body;
   EXPECT_EQ(body_json(r)["state"], "stopped");
-  EXPECT_EQ(read_status((s.data_dir() / id).string()).state, "stopped");
+  EXPECT_EQ(read_status((s.data_dir() / id).string()).state, RunState::Stopped);
   expect_complete_csv(s.data_dir() / id / "series.csv");
 
   std::printf("[ measured ] pause %.3f s, resume %.3f s, stop %.3f s (answer with the new state)\n",
@@ -141,8 +141,8 @@ TEST(Control, RestartKeepsRunsAndMarksTheInterruptedStopped) {
     ASSERT_TRUE(eventually([&] { return run_status(*c, interrupted).value("step", 0) > 10; }));
     s.stop();  // the service object goes away with a run running and one queued
   }
-  EXPECT_EQ(read_status((data.path() / interrupted).string()).state, "stopped");
-  EXPECT_EQ(read_status((data.path() / queued).string()).state, "stopped");
+  EXPECT_EQ(read_status((data.path() / interrupted).string()).state, RunState::Stopped);
+  EXPECT_EQ(read_status((data.path() / queued).string()).state, RunState::Stopped);
   expect_complete_csv(data.path() / interrupted / "series.csv");
 
   // A process that died while running leaves "running" behind: the next service says stopped.
@@ -150,7 +150,7 @@ TEST(Control, RestartKeepsRunsAndMarksTheInterruptedStopped) {
   fs::create_directories(data.path() / crashed);
   fs::copy_file(data.path() / interrupted / "scene.json", data.path() / crashed / "scene.json");
   RunStatus st;
-  st.state = "running";
+  st.state = RunState::Running;
   st.step = 1234;
   write_status((data.path() / crashed).string(), st);
   fs::create_directories(data.path() / "not-a-run");  // left alone
@@ -166,7 +166,7 @@ TEST(Control, RestartKeepsRunsAndMarksTheInterruptedStopped) {
   const json cr = run_status(*c, crashed);
   EXPECT_EQ(cr["state"], "stopped");
   EXPECT_EQ(cr["step"], 1234);
-  EXPECT_EQ(read_status((data.path() / crashed).string()).state, "stopped");
+  EXPECT_EQ(read_status((data.path() / crashed).string()).state, RunState::Stopped);
   EXPECT_TRUE(fs::exists(data.path() / "not-a-run"));
   auto r = c->Get("/api/runs/" + finished + "/snapshots.h5");
   ASSERT_TRUE(r);
@@ -218,7 +218,7 @@ TEST(Control, SigtermStopsTheServiceCleanly) {
   std::printf("[ measured ] exit %.3f s after SIGTERM\n", seconds_since(t0));
   ASSERT_TRUE(running);
   EXPECT_EQ(p.exit_code, 0) << p.err;
-  EXPECT_EQ(read_status((dir.path() / "runs" / id).string()).state, "stopped");
+  EXPECT_EQ(read_status((dir.path() / "runs" / id).string()).state, RunState::Stopped);
   expect_complete_csv(dir.path() / "runs" / id / "series.csv");
 }
 

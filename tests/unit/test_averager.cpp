@@ -19,7 +19,8 @@
 
 #include "analysis/averager.hpp"
 #include "analysis/kernels.hpp"
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/fields_h5.hpp"
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
@@ -136,24 +137,6 @@ TEST(AveragerPlan, WindowGridsAndTheirUnion) {
   EXPECT_GT(gauss.half_count(), 5);
 
   EXPECT_THROW(SamplePlan({-1}, coarse(0.5, 0.1)), std::invalid_argument);
-}
-
-// The simulation thread samples at the step nearest each grid time, once each.
-TEST(AveragerPlan, ClockPicksTheStepNearestEachGridTime) {
-  const SamplePlan p({1, 2}, coarse(0.5, 0.1));
-  SampleClock clock(p);
-  const double dt = 0.001, half = 0.5 * dt * (1 + 1e-6);
-  std::vector<double> taken;
-  double t = 0;
-  for (int step = 0; step <= 3000; ++step) {
-    if (clock.due(t, half)) taken.push_back(t);
-    t += dt;
-  }
-  ASSERT_EQ(taken.size(), p.targets().size());
-  for (std::size_t k = 0; k < taken.size(); ++k) {
-    EXPECT_LE(std::abs(taken[k] - p.targets()[k]), half) << k;
-  }
-  EXPECT_TRUE(clock.done());
 }
 
 TEST(AveragerPlan, ReplayPicksTheNearestStoredSnapshot) {
@@ -371,8 +354,8 @@ class AveragerRun : public ::testing::Test {
 TEST_F(AveragerRun, HandingOverSnapshotsDoesNotChangeTheSimulation) {
   const RunStatus with = run_in(dir_ / "with", hopper_scene({1, 2}));
   const RunStatus without = run_in(dir_ / "without", hopper_scene(json::array()));
-  ASSERT_EQ(with.state, "finished") << with.error;
-  ASSERT_EQ(without.state, "finished") << without.error;
+  ASSERT_EQ(with.state, RunState::Finished) << with.error;
+  ASSERT_EQ(without.state, RunState::Finished) << without.error;
   EXPECT_TRUE(fs::exists(dir_ / "with" / "fields.h5"));
   EXPECT_FALSE(fs::exists(dir_ / "without" / "fields.h5"));
   EXPECT_FALSE(without.extra.contains("averaging"));
@@ -391,7 +374,7 @@ TEST_F(AveragerRun, HandingOverSnapshotsDoesNotChangeTheSimulation) {
 
 TEST_F(AveragerRun, FramesAppearWithTheirTimesAndAttributes) {
   const RunStatus st = run_in(dir_, hopper_scene({1, 2, 2.5}));
-  ASSERT_EQ(st.state, "finished") << st.error;
+  ASSERT_EQ(st.state, RunState::Finished) << st.error;
   const std::string path = (dir_ / "fields.h5").string();
   const std::vector<FieldFrameInfo> frames = list_field_frames(path);
   ASSERT_EQ(frames.size(), 3u);
@@ -454,7 +437,7 @@ TEST_F(AveragerRun, ASlowAveragerMakesTheSimulationWaitAndStatusSaysSo) {
     file_said_waiting = f.extra["averaging"]["waiting"] == true;
   };
   const RunStatus st = run_in(dir, hopper_scene({1, 2}), opt);
-  ASSERT_EQ(st.state, "finished") << st.error;
+  ASSERT_EQ(st.state, RunState::Finished) << st.error;
   EXPECT_TRUE(file_said_waiting);
   const json& av = st.extra["averaging"];
   EXPECT_EQ(av["waiting"], false);
@@ -478,7 +461,7 @@ TEST_F(AveragerRun, StopEndsTheRunAndTheAveragerCleanly) {
   const auto t0 = std::chrono::steady_clock::now();
   const RunStatus st = run_in(dir_, hopper_scene({1, 2}), opt);
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 20s);
-  EXPECT_EQ(st.state, "stopped");
+  EXPECT_EQ(st.state, RunState::Stopped);
   EXPECT_LT(st.discharge_time, 1.5);
   EXPECT_EQ(st.extra["averaging"]["done"], true);
   EXPECT_EQ(list_field_frames((dir_ / "fields.h5").string()).size(), 0u);
@@ -493,7 +476,7 @@ class AveragerReplay : public ::testing::Test {
     temp_ = new test::TempDir("hopper_averager_replay");
     run_dir_ = temp_->path() / "run";
     const RunStatus st = run_in(run_dir_, hopper_scene({1, 2}));
-    ASSERT_EQ(st.state, "finished") << st.error;
+    ASSERT_EQ(st.state, RunState::Finished) << st.error;
   }
   static void TearDownTestSuite() {
     delete temp_;

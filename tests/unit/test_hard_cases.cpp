@@ -520,7 +520,7 @@ TEST_F(HardCasesBinary, FarTooLargeTimeStepFailsCleanlyWithAdvice) {
   EXPECT_LT(advised, 0.05);
 
   const RunStatus st = read_status(out.string());
-  EXPECT_EQ(st.state, "failed");
+  EXPECT_EQ(st.state, RunState::Failed);
   EXPECT_FALSE(st.error.empty());
   EXPECT_NE(st.error.find("time_step <="), std::string::npos) << st.error;
 

@@ -5,7 +5,8 @@
 
 #include <filesystem>
 
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/scene_json.hpp"
 #include "io/snapshot_h5.hpp"
 
@@ -26,7 +27,7 @@ TEST(RestartFromSnapshot, SecondRunStartsFromTheChosenSnapshotExactly) {
   RunOptions opt;
   opt.out_dir = (dir / "settle").string();
   opt.threads = 1;
-  ASSERT_EQ(run_scene(parse_scene(settle, ""), opt).state, "finished");
+  ASSERT_EQ(run_scene(parse_scene(settle, ""), opt).state, RunState::Finished);
   const std::string h5 = (dir / "settle" / "snapshots.h5").string();
   const Snapshot source = read_snapshot(h5, "000002");  // t = 2: still moving
   double speed = 0;
@@ -38,7 +39,7 @@ TEST(RestartFromSnapshot, SecondRunStartsFromTheChosenSnapshotExactly) {
   discharge["particles"] = {{"file", h5}, {"snapshot", "000002"}};
   discharge["stages"] = {{{"name", "discharge"}, {"open_orifice", true}, {"duration", 1.0}}};
   opt.out_dir = (dir / "discharge").string();
-  ASSERT_EQ(run_scene(parse_scene(discharge, ""), opt).state, "finished");
+  ASSERT_EQ(run_scene(parse_scene(discharge, ""), opt).state, RunState::Finished);
   const Snapshot start =
       read_snapshot((dir / "discharge" / "snapshots.h5").string(), "000000");
   ASSERT_EQ(start.id.size(), source.id.size());

@@ -7,7 +7,8 @@
 #include <mutex>
 #include <thread>
 
-#include "app/run_job.hpp"
+#include "run/run.hpp"
+#include "run/replay.hpp"
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
 #include "tests/support/temp_dir.hpp"
@@ -60,23 +61,23 @@ TEST(RunControl, PauseHoldsTheStepResumeContinuesStopEnds) {
   ASSERT_TRUE(eventually([&] { return current().step > 10; })) << "the run never advanced";
   pause = true;
   // Within a fraction of a second (the bound here is generous for a loaded machine: 2 s).
-  ASSERT_TRUE(eventually([&] { return current().state == "paused"; }, 2000ms));
+  ASSERT_TRUE(eventually([&] { return current().state == RunState::Paused; }, 2000ms));
   const std::int64_t held = current().step;
   std::this_thread::sleep_for(300ms);
   EXPECT_EQ(current().step, held) << "the simulation advanced while paused";
-  EXPECT_EQ(current().state, "paused");
-  EXPECT_EQ(read_status(dir.path().string()).state, "paused") << "status.json says paused";
+  EXPECT_EQ(current().state, RunState::Paused);
+  EXPECT_EQ(read_status(dir.path().string()).state, RunState::Paused) << "status.json says paused";
   EXPECT_EQ(read_status(dir.path().string()).step, held);
 
   pause = false;
-  ASSERT_TRUE(eventually([&] { return current().state == "running" && current().step > held; }));
+  ASSERT_TRUE(eventually([&] { return current().state == RunState::Running && current().step > held; }));
 
   pause = true;
-  ASSERT_TRUE(eventually([&] { return current().state == "paused"; }, 2000ms));
+  ASSERT_TRUE(eventually([&] { return current().state == RunState::Paused; }, 2000ms));
   stop = true;  // stopping a paused run
   t.join();
-  EXPECT_EQ(final_status.state, "stopped");
-  EXPECT_EQ(read_status(dir.path().string()).state, "stopped");
+  EXPECT_EQ(final_status.state, RunState::Stopped);
+  EXPECT_EQ(read_status(dir.path().string()).state, RunState::Stopped);
 }
 
 }  // namespace

@@ -41,7 +41,7 @@ std::string message_of(const std::function<void()>& f) {
 
 RunStatus sample_status() {
   RunStatus s;
-  s.state = "running";
+  s.state = RunState::Running;
   s.stage = "discharge";
   s.stage_index = 2;
   s.time = 12.345678901234567;
@@ -85,7 +85,7 @@ TEST_F(RunFiles, StatusRoundTripsExactly) {
   EXPECT_EQ(j.at("note"), "hello");
 
   RunStatus failed = s;
-  failed.state = "failed";
+  failed.state = RunState::Failed;
   failed.error = "particles.file: no snapshot 000009";
   write_status(dir_.string(), failed);
   expect_same(read_status(dir_.string()), failed);
@@ -98,7 +98,7 @@ TEST_F(RunFiles, StatusRoundTripsExactly) {
 
 TEST_F(RunFiles, ExtraKeysNeverOverrideFields) {
   RunStatus s;
-  s.state = "paused";
+  s.state = RunState::Paused;
   s.extra = {{"state", "bogus"}, {"time", "later"}, {"id", "r1"}};
   const nlohmann::json j = to_json(s);
   EXPECT_EQ(j.at("state"), "paused");
@@ -133,7 +133,7 @@ TEST_F(RunFiles, StatusErrorsNameTheFileAndKey) {
 TEST_F(RunFiles, StatusIsReplacedAtomically) {
   RunStatus a = sample_status();
   RunStatus b = a;
-  b.state = "finished";
+  b.state = RunState::Finished;
   b.stage = std::string(5000, 'x');  // long enough that a torn write would show
   write_status(dir_.string(), a);
 
@@ -143,7 +143,7 @@ TEST_F(RunFiles, StatusIsReplacedAtomically) {
     while (!stop) {
       try {
         const RunStatus r = read_status(dir_.string());
-        if (r.state != "running" && !(r.state == "finished" && r.stage == b.stage)) ++torn;
+        if (r.state != RunState::Running && !(r.state == RunState::Finished && r.stage == b.stage)) ++torn;
       } catch (const std::exception&) {
         ++torn;
       }

@@ -106,7 +106,7 @@ TEST_F(RunOutputs, TinyRunWritesEveryFileOfTheRunDirectory) {
 
   // status.json: finished, progress 1.
   const RunStatus st = read_status(run_dir.string());
-  EXPECT_EQ(st.state, "finished");
+  EXPECT_EQ(st.state, RunState::Finished);
   EXPECT_EQ(st.progress, 1.0);
   EXPECT_EQ(st.step, 1000);
   EXPECT_NEAR(st.time, 1.0, 1e-9);
@@ -229,7 +229,7 @@ TEST_F(RunOutputs, EverySnapshotAndSeriesLineSurvivesSigkill) {
   }
   // status.json is replaced atomically: it still reads, as a run that was running.
   const RunStatus st = read_status(run_dir.string());
-  EXPECT_EQ(st.state, "running");
+  EXPECT_EQ(st.state, RunState::Running);
 }
 
 TEST_F(RunOutputs, WritingOutputDoesNotChangeTheSimulation) {

@@ -1,19 +1,11 @@
-#include "render/render_queue.hpp"
+#include "run/render_queue.hpp"
 
 #include <chrono>
 #include <filesystem>
 
-#include "render/run_renders.hpp"
 #include "render/vtu_files.hpp"
 
 namespace hopper {
-
-nlohmann::json to_json(const RenderQueueStatus& s) {
-  return {{"queued", s.queued},           {"images_written", s.images_written},
-          {"files_written", s.files_written}, {"busy_seconds", s.busy_seconds},
-          {"wait_seconds", s.wait_seconds}, {"errors", s.errors},
-          {"done", s.done}};
-}
 
 RenderQueue::RenderQueue(std::string run_dir, RenderSettings settings, std::size_t capacity)
     : run_dir_(std::move(run_dir)), settings_(std::move(settings)), capacity_(std::max<std::size_t>(1, capacity)) {

@@ -1,4 +1,4 @@
-#include "sim/stage_runner.hpp"
+#include "run/stage_runner.hpp"
 
 #include <algorithm>
 #include <cmath>

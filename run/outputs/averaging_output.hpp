@@ -1,0 +1,41 @@
+// The averaging (SPEC.md averaging, fields.h5): at the step nearest each time of the sample
+// plan (analysis/averager.hpp: the grid of every frame's window on the discharge clock; a time
+// the discharge had passed is dropped, not taken late), a snapshot (with contacts when the
+// fields need them) handed to the averaging thread, which writes each frame to fields.h5 as
+// its window completes. When the queue is full the simulation waits, keeping status.json
+// current ("averaging.waiting"); a sample is never dropped.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "analysis/averager.hpp"
+#include "run/outputs/output.hpp"
+#include "run/render_queue.hpp"
+
+namespace hopper {
+
+// An Averager writing DIR/fields.h5 (created here, before the first sample) with `settings`
+// (their times are the frames'); base.on_frame, if set, is called after each frame is written.
+// Shared by runs and replays (run/replay.hpp).
+std::unique_ptr<Averager> make_fields_averager(const std::string& dir,
+                                               const AveragingSettings& settings, double density,
+                                               AveragerOptions base);
+
+class AveragingOutput : public Output {
+ public:
+  // renders: the run's render thread, which draws the field kinds of the frames at its times
+  // (nullptr: none). status_period: how often status.json is refreshed while waiting.
+  AveragingOutput(const std::string& dir, const Scene& scene, AveragerOptions base,
+                  RenderQueue* renders, double status_period);
+  void step(StepContext& ctx) override;
+  void finish(bool stopped, const std::function<void()>& publish) override;
+  void status(RunStatus& st) const override;
+
+ private:
+  std::unique_ptr<Averager> averager_;
+  Trigger samples_;
+  double status_period_;
+};
+
+}  // namespace hopper

@@ -1,0 +1,45 @@
+// One run of a scene into a run directory (SPEC.md "A run directory"), as `hopper run` and the
+// service do it: the simulation thread steps the stages (run/stage_runner.hpp); after every
+// step the run's outputs (run/outputs/: series rows, snapshots, images, averaging samples, the
+// packing report) look at the step and write what their triggers (run/schedule.hpp) say is due.
+// The averaging and the drawing have threads of their own (analysis/averager.hpp,
+// run/render_queue.hpp). Writing output only reads the simulation.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "io/run_files.hpp"
+#include "io/scene_json.hpp"
+#include "sim/snapshot.hpp"
+
+namespace hopper {
+
+struct RunOptions {
+  std::string out_dir;
+  int threads = 0;  // 0 = all cores
+  // Called with the live status at least every `status_period` wall seconds and at the end.
+  std::function<void(const RunStatus&)> on_status;
+  double status_period = 0.5;
+  const std::atomic<bool>* stop = nullptr;  // set to stop early (state stopped)
+  // While set, the simulation waits between steps (state paused; status.json and on_status
+  // still updated every status_period); cleared, it goes on from the same step. Stopping a
+  // paused run works.
+  const std::atomic<bool>* pause = nullptr;
+  // The averaging thread (when averaging.times is not empty): samples the queue holds before
+  // the simulation waits for it, and a test hook called there with each sample.
+  std::size_t averaging_queue = 4;
+  std::function<void(const Snapshot&)> averaging_hook;
+};
+
+// Runs to the end; returns the final status (state finished, failed or stopped; a failure of
+// any layer during the run is state failed with its kind and message). Throws a Failure
+// (SceneError, SourceError: invalid input; IoError: the run directory cannot be made) for a run
+// that cannot be set up, before anything is written but scene.json.
+RunStatus run_scene(const LoadedScene& scene, const RunOptions& options);
+
+int default_threads();
+
+}  // namespace hopper

@@ -1,0 +1,49 @@
+#include "run/schedule.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hopper {
+
+Trigger Trigger::every(double interval, Clock clock) {
+  Trigger t;
+  t.clock_ = clock;
+  t.interval_ = interval;
+  return t;
+}
+
+Trigger Trigger::at(std::vector<double> times, Clock clock, Missed missed) {
+  Trigger t;
+  t.clock_ = clock;
+  std::sort(times.begin(), times.end());
+  t.times_ = std::move(times);
+  t.missed_ = missed;
+  return t;
+}
+
+std::optional<double> Trigger::next() const {
+  if (periodic()) return static_cast<double>(next_index_) * interval_;
+  if (next_time_ < times_.size()) return times_[next_time_];
+  return std::nullopt;
+}
+
+bool Trigger::due(const StepClock& c) {
+  const std::optional<double> reading = c.reading(clock_);
+  if (!reading) return false;
+  const double r = *reading;
+  // Half a step, and a hair more: the accumulated time may round either way of T - dt/2.
+  const double half = 0.5 * c.dt * (1 + 1e-6);
+  if (periodic()) {
+    if (r < static_cast<double>(next_index_) * interval_ - half) return false;
+    while (static_cast<double>(next_index_) * interval_ <= r + half) ++next_index_;
+    return true;
+  }
+  bool fire = false;
+  for (; next_time_ < times_.size() && times_[next_time_] <= r + half; ++next_time_) {
+    const bool missed = times_[next_time_] < r - half;
+    if (!missed || missed_ == Missed::Late) fire = true;
+  }
+  return fire;
+}
+
+}  // namespace hopper
