@@ -50,19 +50,20 @@ int cmd_validate(const hopper::Args& a) {
   nlohmann::json out = s.resolved;
   hopper::Simulation sim(s.scene, 1);
   nlohmann::json chosen = nlohmann::json::object();
-  const hopper::Effects& fx = sim.pair_effects();
-  chosen["pairs"] = {{"hertz_normal", true}, {"normal_damping", fx.normal_damping},
-                     {"mindlin_tangential", fx.friction},
-                     {"tangential_damping", fx.tangential_damping},
-                     {"rolling_friction", fx.rolling}};
+  // The terms each contact loop is compiled with: "<model>_normal" for every normal model.
+  const auto terms = [](const hopper::Effects& e) {
+    nlohmann::json t = {{"normal_damping", e.normal_damping},
+                        {"mindlin_tangential", e.friction},
+                        {"tangential_damping", e.tangential_damping},
+                        {"rolling_friction", e.rolling}};
+    for (std::size_t k = 0; k < hopper::kNormalModelNames.size(); ++k) {
+      t[std::string(hopper::kNormalModelNames[k]) + "_normal"] = e.normal == static_cast<int>(k);
+    }
+    return t;
+  };
+  chosen["pairs"] = terms(sim.pair_effects());
   nlohmann::json walls = nlohmann::json::array();
-  for (std::size_t w = 0; w < sim.walls().size(); ++w) {
-    const hopper::Effects& e = sim.wall_effects(w);
-    walls.push_back({{"hertz_normal", true}, {"normal_damping", e.normal_damping},
-                     {"mindlin_tangential", e.friction},
-                     {"tangential_damping", e.tangential_damping},
-                     {"rolling_friction", e.rolling}});
-  }
+  for (std::size_t w = 0; w < sim.walls().size(); ++w) walls.push_back(terms(sim.wall_effects(w)));
   chosen["walls"] = walls;
   chosen["gravity"] = s.scene.effects.gravity;
   out["contact_loops"] = chosen;

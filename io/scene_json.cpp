@@ -339,7 +339,7 @@ constexpr std::string_view kSceneKeys[] = {"name",      "seed",    "time_step", 
                                            "removal_z", "stages",  "output",    "averaging",
                                            "render",    "effects", "preset",    "description"};
 constexpr std::string_view kMaterialKeys[] = {
-    "density",          "youngs_modulus",    "poisson_ratio",  "friction",
+    "normal_model",     "density",           "youngs_modulus", "poisson_ratio",     "friction",
     "rolling_friction", "rolling_stiffness", "normal_damping", "tangential_damping"};
 constexpr std::string_view kHopperKeys[] = {"diameter", "orifice_diameter", "height",
                                             "wall_friction"};
@@ -369,6 +369,11 @@ constexpr std::string_view kEffectKeys[] = {
 
 MaterialDef read_material(Reader r) {
   MaterialDef m;
+  const std::string model = r.choice("normal_model", kNormalModelNames,
+                                     std::string(kNormalModelNames[static_cast<int>(m.normal_model)]));
+  for (std::size_t k = 0; k < kNormalModelNames.size(); ++k) {
+    if (kNormalModelNames[k] == model) m.normal_model = static_cast<NormalModel>(k);
+  }
   m.density = r.number("density", m.density, kPositive);
   m.youngs_modulus = r.number("youngs_modulus", m.youngs_modulus, kPositive);
   m.poisson_ratio = r.number("poisson_ratio", m.poisson_ratio, Range{-1, 0.5, true, true});

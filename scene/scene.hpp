@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "scene/averaging.hpp"
@@ -24,7 +25,13 @@ namespace hopper {
 
 using Vec3Array = std::array<double, 3>;
 
+// The normal contact force (material.normal_model): the paper's Hertz law (eq. 3-4), or a
+// linear spring-dashpot. Names as in the scene: kNormalModelNames[static_cast<int>(model)].
+enum class NormalModel { Hertz };
+inline constexpr std::array<std::string_view, 1> kNormalModelNames = {"hertz"};
+
 struct MaterialDef {
+  NormalModel normal_model = NormalModel::Hertz;
   double density = 6.0 / 3.14159265358979323846;  // rho_p [mass / d^3]
   double youngs_modulus = 50000.0;                // E [stress]
   double poisson_ratio = 0.3;                     // nu [-], in (-1, 0.5)

@@ -7,15 +7,13 @@
 namespace hopper {
 
 struct Effects {
+  int normal = 0;  // the normal model: its index in contact_law.hpp's NormalModels
   bool friction = false;
   bool normal_damping = false;
   bool tangential_damping = false;
   bool rolling = false;
-
-  constexpr int index() const {
-    return (friction ? 1 : 0) | (normal_damping ? 2 : 0) | (tangential_damping ? 4 : 0) |
-           (rolling ? 8 : 0);
-  }
 };
+// The compile-time form of each set and the one switch over them: contact_law.hpp (FxOf,
+// dispatch_effects).
 
 }  // namespace hopper

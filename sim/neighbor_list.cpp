@@ -175,7 +175,7 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
           if (prev.j[o] == b) {
             if (prev.touching[o]) {
               new_hist[e] = prev.history[o];
-              if (flipped) new_hist[e].xi = -new_hist[e].xi;
+              if (flipped) new_hist[e].flip();
             }
             break;
           }

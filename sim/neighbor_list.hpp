@@ -12,7 +12,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "sim/contact/contact_geometry.hpp"
+#include "sim/contact/contact_law.hpp"
 #include "sim/particles.hpp"
 
 namespace hopper {

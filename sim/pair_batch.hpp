@@ -30,14 +30,16 @@ struct alignas(64) PairBatch {
   static constexpr int kCapacity = 64;
   static_assert(kCapacity % kLanes == 0);
 
-  // Inputs (phase 1). d = x_i - x_j, d2 = |d|^2, dv = v_i - v_j, xi and delta_ref the history.
+  // Inputs (phase 1). d = x_i - x_j, d2 = |d|^2, dv = v_i - v_j, and the history's slots (its
+  // parts as the sub-models declare them, sim/contact/history.hpp), updated in place.
+  static constexpr int kSlots = ContactHistory::kSlots;
   alignas(64) double dx[kCapacity], dy[kCapacity], dz[kCapacity], d2[kCapacity];
   alignas(64) double ri[kCapacity], rj[kCapacity], mi[kCapacity], mj[kCapacity];
   alignas(64) double dvx[kCapacity], dvy[kCapacity], dvz[kCapacity];
   alignas(64) double wix[kCapacity], wiy[kCapacity], wiz[kCapacity];
   alignas(64) double wjx[kCapacity], wjy[kCapacity], wjz[kCapacity];
-  alignas(64) double hx[kCapacity], hy[kCapacity], hz[kCapacity], href[kCapacity];
-  // Outputs (phase 2): force on i, torques on i and j; the history is updated in place.
+  alignas(64) double hist[kSlots][kCapacity];
+  // Outputs (phase 2): force on i, torques on i and j.
   alignas(64) double fx[kCapacity], fy[kCapacity], fz[kCapacity];
   alignas(64) double tix[kCapacity], tiy[kCapacity], tiz[kCapacity];
   alignas(64) double tjx[kCapacity], tjy[kCapacity], tjz[kCapacity];
@@ -54,23 +56,24 @@ struct alignas(64) PairBatch {
     const int n = (count + kLanes - 1) / kLanes * kLanes;
     if (count == 0) return 0;
     const int last = count - 1;
-    double* in[] = {dx,  dy,  dz,  d2,  ri,  rj,  mi, mj, dvx, dvy, dvz,
-                    wix, wiy, wiz, wjx, wjy, wjz, hx, hy, hz,  href};
+    double* in[] = {dx, dy, dz, d2, ri, rj, mi, mj, dvx, dvy, dvz, wix, wiy, wiz, wjx, wjy, wjz};
     for (double* a : in) std::fill(a + count, a + n, a[last]);
+    for (double* a : hist) std::fill(a + count, a + n, a[last]);
     return n;
   }
 
   // Phase 2: the contact law on every contact of the batch, kLanes at a time.
-  template <bool Friction, bool NormalDamping, bool TangentialDamping, bool Rolling>
+  template <class Fx>
   void evaluate(const ContactParams& params, double dt) {
     const int n = padded();
     for (int l = 0; l < n; l += kLanes) {
       const auto at = [l](const double* a) { return LaneDouble(a + l, stdx::vector_aligned); };
       const LaneDouble r_i = at(ri), r_j = at(rj), sum = r_i + r_j;
       const LaneDouble dist = lane::sqrt(at(d2));
+      LaneDouble slots[kSlots];
+      for (int k = 0; k < kSlots; ++k) slots[k] = at(hist[k]);
       BasicContactHistory<LaneVec3> h;
-      h.xi = LaneVec3::load(hx + l, hy + l, hz + l);
-      h.delta_ref = at(href);
+      h.from_slots(slots);
       // The part of an initial overlap still being released is not a sign of trouble.
       const LaneMask good =
           (sum - dist - h.delta_ref <= kOverlapLimit * lane::min(r_i, r_j)) && (dist > 1e-9 * sum);
@@ -79,10 +82,9 @@ struct alignas(64) PairBatch {
       const BasicContactGeometry<LaneVec3> g = pair_contact_geometry(
           nrm, dist, r_i, r_j, at(mi), at(mj), LaneVec3::load(dvx + l, dvy + l, dvz + l),
           LaneVec3::load(wix + l, wiy + l, wiz + l), LaneVec3::load(wjx + l, wjy + l, wjz + l));
-      const BasicContactForce<LaneVec3> c =
-          contact_force<Friction, NormalDamping, TangentialDamping, Rolling>(params, g, h, dt);
-      h.xi.store(hx + l, hy + l, hz + l);
-      h.delta_ref.copy_to(href + l, stdx::vector_aligned);
+      const BasicContactForce<LaneVec3> c = contact_force<Fx>(params, g, h, dt);
+      h.to_slots(slots);
+      for (int k = 0; k < kSlots; ++k) slots[k].copy_to(hist[k] + l, stdx::vector_aligned);
       c.force.store(fx + l, fy + l, fz + l);
       c.torque_i.store(tix + l, tiy + l, tiz + l);
       c.torque_j.store(tjx + l, tjy + l, tjz + l);

@@ -24,13 +24,6 @@ constexpr double kSpeedLimit = 100.0;
 // How often the total energy is checked for growth [sqrt(d/g)].
 constexpr double kEnergyCheckInterval = 0.1;
 
-template <bool F, bool ND, bool TD, bool R>
-struct Fx {
-  static constexpr bool friction = F, normal_damping = ND, tangential_damping = TD, rolling = R;
-};
-template <int I>
-using FxOf = Fx<(I & 1) != 0, (I & 2) != 0, (I & 4) != 0, (I & 8) != 0>;
-
 Vec3 to_vec(const Vec3Array& a) { return Vec3(a[0], a[1], a[2]); }
 
 bool is_physical_state(const Scene& s) {
@@ -41,6 +34,7 @@ bool is_physical_state(const Scene& s) {
 
 Effects effects_for(const EffectsDef& on, const MaterialDef& m, double friction) {
   Effects e;
+  e.normal = static_cast<int>(m.normal_model);
   e.friction = on.friction && friction > 0;
   e.normal_damping = on.normal_damping && m.normal_damping > 0;
   e.tangential_damping = on.tangential_damping && m.tangential_damping > 0 && e.friction;
@@ -116,7 +110,11 @@ void Simulation::open_orifice() {
 
 double Simulation::safe_time_step() const {
   const double r = std::isfinite(r_min_) ? r_min_ : 0.5;
-  return 0.1 * rayleigh_time(material_, r);
+  double dt = 0;
+  dispatch_normal_model(pair_fx_.normal, [&]<class Normal>() {
+    dt = Normal::safe_time_step(pair_params_, material_, r);
+  });
+  return dt;
 }
 
 void Simulation::rebuild() {
@@ -172,7 +170,7 @@ void Simulation::rebuild() {
 #pragma omp parallel for num_threads(threads_) schedule(static)
   for (std::size_t k = 0; k < entries; ++k) {
     const ContactHistory& h = list_.history[k];
-    if (h.xi.squaredNorm() > 0 || h.delta_ref > 0) list_.touching[k] = 1;
+    if (h.any()) list_.touching[k] = 1;
   }
   need_rebuild_ = false;
 }
@@ -236,8 +234,7 @@ void Simulation::pair_kernel() {
     // Phases 2 and 3 (sim/pair_batch.hpp): evaluate the batch, then write each result to its
     // entry and sum it into its row, in the row's order.
     const auto flush = [&] {
-      b.evaluate<F::friction, F::normal_damping, F::tangential_damping, F::rolling>(pair_params_,
-                                                                                    dt);
+      b.evaluate<F>(pair_params_, dt);
       for (int c = 0; c < b.count; ++c) {
         const std::uint32_t k = b.entry[c], i = b.row[c];
         if (b.ok[c] == 0.0) [[unlikely]] {
@@ -248,8 +245,9 @@ void Simulation::pair_kernel() {
           continue;
         }
         const Vec3 f(b.fx[c], b.fy[c], b.fz[c]);
-        history[k].xi = Vec3(b.hx[c], b.hy[c], b.hz[c]);
-        history[k].delta_ref = b.href[c];
+        double slots[PairBatch::kSlots];
+        for (int h = 0; h < PairBatch::kSlots; ++h) slots[h] = b.hist[h][c];
+        history[k].from_slots(slots);
         L.slot[L.in_pos[k]] = NeighborList::Slot{f, Vec3(b.tjx[c], b.tjy[c], b.tjz[c])};
         touching[k] = 1;
         p_.f[i] += f;
@@ -295,13 +293,14 @@ void Simulation::pair_kernel() {
           const Vec3 dv = v[i] - v[j];
           const Vec3& w_i = w[i];
           const Vec3& w_j = w[j];
-          const ContactHistory& h = history[e];
+          double slots[PairBatch::kSlots];
+          history[e].to_slots(slots);
+          for (int h = 0; h < PairBatch::kSlots; ++h) b.hist[h][q] = slots[h];
           b.dx[q] = d.x(), b.dy[q] = d.y(), b.dz[q] = d.z(), b.d2[q] = d.squaredNorm();
           b.ri[q] = r_i, b.rj[q] = radius[j], b.mi[q] = mass[i], b.mj[q] = mass[j];
           b.dvx[q] = dv.x(), b.dvy[q] = dv.y(), b.dvz[q] = dv.z();
           b.wix[q] = w_i.x(), b.wiy[q] = w_i.y(), b.wiz[q] = w_i.z();
           b.wjx[q] = w_j.x(), b.wjy[q] = w_j.y(), b.wjz[q] = w_j.z();
-          b.hx[q] = h.xi.x(), b.hy[q] = h.xi.y(), b.hz[q] = h.xi.z(), b.href[q] = h.delta_ref;
           b.row[q] = static_cast<std::uint32_t>(i);
         }
         b.count = c;
@@ -368,9 +367,7 @@ void Simulation::wall_kernel(std::size_t w) {
       g.arm_j = 0;
       g.v_rel = p_.v[i] - g.arm_i * p_.w[i].cross(nrm);
       g.w_rel = p_.w[i];
-      const ContactForce c =
-          contact_force<F::friction, F::normal_damping, F::tangential_damping, F::rolling>(
-              params, g, wall_hist_[s], dt);
+      const ContactForce c = contact_force<F>(params, g, wall_hist_[s], dt);
       wall_force_[s] = c;
       wall_touch_[s] = 1;
       p_.f[i] += c.force;
@@ -410,28 +407,10 @@ void Simulation::gather() {
 void Simulation::compute_forces() {
   worst_overlap_ = 0;
   worst_i_ = worst_j_ = -1;
-  switch (pair_fx_.index()) {
-#define HOPPER_CASE(I) \
-  case I:              \
-    pair_kernel<FxOf<I>>(); \
-    break;
-    HOPPER_CASE(0) HOPPER_CASE(1) HOPPER_CASE(2) HOPPER_CASE(3) HOPPER_CASE(4) HOPPER_CASE(5)
-    HOPPER_CASE(6) HOPPER_CASE(7) HOPPER_CASE(8) HOPPER_CASE(9) HOPPER_CASE(10) HOPPER_CASE(11)
-    HOPPER_CASE(12) HOPPER_CASE(13) HOPPER_CASE(14) HOPPER_CASE(15)
-#undef HOPPER_CASE
-  }
+  dispatch_effects(pair_fx_, [&]<class F>() { pair_kernel<F>(); });
   gather();
   for (std::size_t w = 0; w < walls_.size(); ++w) {
-    switch (wall_fx_[w].index()) {
-#define HOPPER_CASE(I) \
-  case I:              \
-    wall_kernel<FxOf<I>>(w); \
-    break;
-      HOPPER_CASE(0) HOPPER_CASE(1) HOPPER_CASE(2) HOPPER_CASE(3) HOPPER_CASE(4) HOPPER_CASE(5)
-      HOPPER_CASE(6) HOPPER_CASE(7) HOPPER_CASE(8) HOPPER_CASE(9) HOPPER_CASE(10) HOPPER_CASE(11)
-      HOPPER_CASE(12) HOPPER_CASE(13) HOPPER_CASE(14) HOPPER_CASE(15)
-#undef HOPPER_CASE
-    }
+    dispatch_effects(wall_fx_[w], [&]<class F>() { wall_kernel<F>(w); });
   }
 }
 
@@ -509,11 +488,17 @@ void Simulation::check_health() {
   throw NumericalFailure(msg.str());
 }
 
+const char* Simulation::time_step_rule() const {
+  const char* rule = "";
+  dispatch_normal_model(pair_fx_.normal, [&]<class Normal>() { rule = Normal::kTimeStepRule; });
+  return rule;
+}
+
 void Simulation::append_advice(std::ostringstream& msg) const {
   const double safe = safe_time_step();
   if (dt_ > safe) {
     msg << ". The time step " << dt_ << " is too large for this material: use time_step <= "
-        << safe << " (0.1 x the Rayleigh time of the smallest particle, diameter "
+        << safe << " (" << time_step_rule() << ", diameter "
         << 2.0 * r_min_ << ")";
   } else {
     msg << ". The time step " << dt_ << " is within the safe time step " << safe
@@ -597,11 +582,16 @@ Energies Simulation::energies() const {
     e.rotational += 0.5 / p_.inv_inertia[i] * p_.w[i].squaredNorm();
     e.potential -= p_.mass[i] * g.dot(p_.x[i]);
   }
-  for_each_pair_contact([&](std::size_t, std::size_t, std::uint32_t k, const ContactGeometry& c) {
-    e.elastic += contact_energy(pair_params_, c, list_.history[k], pair_fx_.friction);
-  });
-  for_each_wall_contact([&](std::size_t, std::size_t w, std::size_t s, const ContactGeometry& c) {
-    e.elastic += contact_energy(wall_params_[w], c, wall_hist_[s], wall_fx_[w].friction);
+  dispatch_normal_model(pair_fx_.normal, [&]<class Normal>() {
+    for_each_pair_contact(
+        [&](std::size_t, std::size_t, std::uint32_t k, const ContactGeometry& c) {
+          e.elastic += contact_energy<Normal>(pair_params_, c, list_.history[k], pair_fx_.friction);
+        });
+    for_each_wall_contact(
+        [&](std::size_t, std::size_t w, std::size_t s, const ContactGeometry& c) {
+          e.elastic += contact_energy<Normal>(wall_params_[w], c, wall_hist_[s],
+                                              wall_fx_[w].friction);
+        });
   });
   return e;
 }

@@ -93,9 +93,10 @@ class Simulation {
   // determinism tests.
   std::uint64_t state_hash() const;
 
-  // The largest time step advised for this material and size range: 0.1 x the Rayleigh time of
-  // the smallest particle (PHYSICS.md; peers that take the largest particle get it wrong).
+  // The largest time step advised for this material and size range, by the normal model's rule
+  // (Hertz: 0.1 x the Rayleigh time of the smallest particle, PHYSICS.md).
   double safe_time_step() const;
+  const char* time_step_rule() const;  // that rule, in words
 
   // Re-evaluates forces without moving anything (after editing particles by hand in tests).
   void refresh();

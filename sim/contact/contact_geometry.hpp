@@ -46,15 +46,7 @@ template <class V, class S = ScalarOf<V>>
   return g;
 }
 
-// Per-contact state carried from step to step (STYLE.md 5): 32 bytes, aligned with the
-// neighbour list and carried across rebuilds by id pair.
-template <class V>
-struct BasicContactHistory {
-  V xi = V::Zero();             // tangential spring: relative tangential displacement, eq. 5 [d]
-  ScalarOf<V> delta_ref = 0.0;  // overlap present at the start that is released gradually [d]
-};
-using ContactHistory = BasicContactHistory<Vec3>;
-static_assert(sizeof(ContactHistory) == 32, "ContactHistory is four doubles");
+// The per-contact history is composed from the sub-models' parts: contact_law.hpp.
 
 // Result of one contact: on i; j receives -force and torque_j.
 template <class V>

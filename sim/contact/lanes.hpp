@@ -41,6 +41,9 @@ struct LaneVec3 {
   LaneVec3() = default;
   LaneVec3(const LaneDouble& a, const LaneDouble& b, const LaneDouble& c) : xs(a), ys(b), zs(c) {}
   static LaneVec3 Zero() { return {LaneDouble(0.0), LaneDouble(0.0), LaneDouble(0.0)}; }
+  const LaneDouble& x() const { return xs; }
+  const LaneDouble& y() const { return ys; }
+  const LaneDouble& z() const { return zs; }
   // Lanes l .. l + kLanes of three arrays aligned to the vector size.
   static LaneVec3 load(const double* x, const double* y, const double* z) {
     return {LaneDouble(x, stdx::vector_aligned), LaneDouble(y, stdx::vector_aligned),

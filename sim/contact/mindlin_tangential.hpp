@@ -23,6 +23,20 @@
 
 namespace hopper::mindlin {
 
+// Per-contact history (sim/contact/history.hpp): the spring xi, a displacement of i relative to
+// j, so it changes sign when the pair is stored as (j, i).
+template <class V>
+struct History {
+  using S = ScalarOf<V>;
+  static constexpr int kSlots = 3;
+  V xi = V::Zero();  // [d]
+
+  void to_slots(S* s) const { s[0] = xi.x(), s[1] = xi.y(), s[2] = xi.z(); }
+  void from_slots(const S* s) { xi = V(s[0], s[1], s[2]); }
+  void flip() { xi = -xi; }
+  bool any() const { return xi.squaredNorm() > 0; }
+};
+
 // Turns the spring into the current tangent plane (the contact may have rotated since the last
 // step) by removing its normal part, as LAMMPS's gran/hooke/history does. The length lost is
 // second order in the rotation per step ((v_t dt / R)^2 / 2, about 1e-10 here), so the rescale

@@ -79,7 +79,9 @@ void put(PairBatch& b, int c, const PairInput& in) {
   b.dvx[c] = in.dv.x(), b.dvy[c] = in.dv.y(), b.dvz[c] = in.dv.z();
   b.wix[c] = in.wi.x(), b.wiy[c] = in.wi.y(), b.wiz[c] = in.wi.z();
   b.wjx[c] = in.wj.x(), b.wjy[c] = in.wj.y(), b.wjz[c] = in.wj.z();
-  b.hx[c] = in.h.xi.x(), b.hy[c] = in.h.xi.y(), b.hz[c] = in.h.xi.z(), b.href[c] = in.h.delta_ref;
+  double slots[PairBatch::kSlots];
+  in.h.to_slots(slots);
+  for (int k = 0; k < PairBatch::kSlots; ++k) b.hist[k][c] = slots[k];
 }
 
 struct Result {
@@ -89,12 +91,16 @@ struct Result {
 };
 
 Result from_batch(const PairBatch& b, int c) {
+  double slots[PairBatch::kSlots];
+  for (int k = 0; k < PairBatch::kSlots; ++k) slots[k] = b.hist[k][c];
+  ContactHistory h;
+  h.from_slots(slots);
   return {b.ok[c] != 0.0,
           Vec3(b.fx[c], b.fy[c], b.fz[c]),
           Vec3(b.tix[c], b.tiy[c], b.tiz[c]),
           Vec3(b.tjx[c], b.tjy[c], b.tjz[c]),
-          Vec3(b.hx[c], b.hy[c], b.hz[c]),
-          b.href[c]};
+          h.xi,
+          h.delta_ref};
 }
 
 // The one-contact law on the same input, as the wall loops call it.
@@ -109,7 +115,7 @@ Result one_contact(const ContactParams& p, const PairInput& in, double dt) {
                                                   in.mj, in.dv, in.wi, in.wj);
   ContactHistory h = in.h;
   const ContactForce f =
-      contact_force<(I & 1) != 0, (I & 2) != 0, (I & 4) != 0, (I & 8) != 0>(p, g, h, dt);
+      contact_force<FxOf<I>>(p, g, h, dt);
   r.force = f.force;
   r.torque_i = f.torque_i;
   r.torque_j = f.torque_j;
@@ -132,7 +138,7 @@ std::vector<Result> batched(const ContactParams& p, const std::vector<PairInput>
     for (std::size_t k = first; k < all.size() && b.count < PairBatch::kCapacity; ++k) {
       put(b, b.count++, all[k]);
     }
-    b.evaluate<(I & 1) != 0, (I & 2) != 0, (I & 4) != 0, (I & 8) != 0>(p, dt);
+    b.evaluate<FxOf<I>>(p, dt);
     for (int c = 0; c < b.count; ++c) out.push_back(from_batch(b, c));
   }
   out.erase(out.begin(), out.begin() + offset);

@@ -37,7 +37,7 @@ bool finite(const Vec3& v) { return v.allFinite(); }
 
 template <int I>
 ContactForce law(const ContactParams& p, const ContactGeometry& g, ContactHistory& h, double dt) {
-  return contact_force<(I & 1) != 0, (I & 2) != 0, (I & 4) != 0, (I & 8) != 0>(p, g, h, dt);
+  return contact_force<FxOf<I>>(p, g, h, dt);
 }
 
 // Calls every one of the 16 instantiations of the law with a copy of `h0`.

@@ -118,7 +118,8 @@ TEST(SceneJson, ResolvedHoldsEveryKeyWithItsDefault) {
     EXPECT_TRUE(r.contains(key)) << key;
   }
   EXPECT_EQ(r["walls"], json::array());
-  EXPECT_EQ(r["material"].size(), 8u);
+  EXPECT_EQ(r["material"].size(), 9u);  // with normal_model (SPEC.md)
+  EXPECT_EQ(r["material"]["normal_model"], "hertz");
   EXPECT_EQ(r["hopper"].size(), 4u);
   EXPECT_EQ(r["particles"]["fill"].size(), 5u);
   EXPECT_EQ(r["output"].size(), 3u);
