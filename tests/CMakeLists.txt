@@ -1,9 +1,13 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Fast unit tests (default label "unit") and long physics validations (label "physics") are
-# separate binaries so that `ctest -L unit` stays quick.
-file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp)
+# The tests mirror the source folders: tests/sim, tests/analysis, tests/io and tests/run make the
+# fast unit binary (label "unit"); tests/render and tests/server have their own binaries (label
+# "unit"); the long validations against closed forms (tests/physics, label "physics") are a
+# separate binary so that `ctest -L unit` stays quick.
+file(GLOB_RECURSE UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp)
 file(GLOB PHYSICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/physics/*.cpp)
 
 add_executable(hopper_unit_tests ${UNIT_TESTS})
@@ -14,7 +18,7 @@ target_compile_definitions(hopper_unit_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_
 add_dependencies(hopper_unit_tests hopper)
 # Short OpenMP barrier spins, as the hopper binary sets for itself (app/main.cpp).
 gtest_discover_tests(hopper_unit_tests PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
-  DISCOVERY_TIMEOUT 60)
+  ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
 
 add_executable(hopper_physics_tests ${PHYSICS_TESTS})
 hopper_target(hopper_physics_tests)
