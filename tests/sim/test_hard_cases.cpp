@@ -40,7 +40,7 @@ ContactForce law(const ContactParams& p, const ContactGeometry& g, ContactHistor
   return contact_force<FxOf<I>>(p, g, h, dt);
 }
 
-// Calls every one of the 16 instantiations of the law with a copy of `h0`.
+// Calls every instantiation of the law (kEffectSets) with a copy of `h0`.
 template <class Check, int... I>
 void for_each_instantiation(std::integer_sequence<int, I...>, const ContactParams& p,
                             const ContactGeometry& g, const ContactHistory& h0, double dt,
@@ -100,7 +100,7 @@ TEST(HardCasesContactLaw, OverlapGoingToZeroGivesFiniteOutputsAndABoundedSpring)
       h0.xi = s.xi;
       h0.delta_ref = s.delta_ref;
       for_each_instantiation(
-          std::make_integer_sequence<int, 16>{}, p, g, h0, dt,
+          std::make_integer_sequence<int, kEffectSets>{}, p, g, h0, dt,
           [&](int fx, const ContactForce& f, const ContactHistory& h) {
             SCOPED_TRACE(::testing::Message()
                          << "delta " << delta << ", " << s.what << ", effects index " << fx);
@@ -139,7 +139,7 @@ TEST(HardCasesContactLaw, NoTangentialMotionAndNoRollingGiveNoTangentialForceOrT
         g.w_rel = twist * n;  // spin about the normal only: no relative rolling
         ContactHistory h0;    // xi = 0
         for_each_instantiation(
-            std::make_integer_sequence<int, 16>{}, p, g, h0, dt,
+            std::make_integer_sequence<int, kEffectSets>{}, p, g, h0, dt,
             [&](int fx, const ContactForce& f, const ContactHistory& h) {
               SCOPED_TRACE(::testing::Message() << "n " << n.transpose() << ", v_n " << v_n
                                                 << ", twist " << twist << ", effects " << fx);

@@ -3,7 +3,7 @@
 // wall loops, the outputs and the hard-case tests use: same forces, torques, springs and
 // verdicts in every regime of the law (stuck, partial slip, gross sliding, no displacement,
 // vanishing overlap, an initial overlap being released, viscous and capped rolling, past the
-// overlap limit, coincident centres), for all 16 sets of effects; and a contact's result does
+// overlap limit, coincident centres), for every effect set (kEffectSets); and a contact's result does
 // not depend on where in a batch it sits, which is what keeps runs bitwise identical for any
 // thread count.
 #include <gtest/gtest.h>
@@ -187,7 +187,7 @@ void check_all(std::integer_sequence<int, I...>) {
 }
 
 TEST(ContactLanes, TheLaneLawMatchesTheOneContactLawInEveryRegimeForEveryEffectSet) {
-  check_all(std::make_integer_sequence<int, 16>{});
+  check_all(std::make_integer_sequence<int, kEffectSets>{});
 }
 
 TEST(ContactLanes, AContactsResultDoesNotDependOnItsPlaceInTheBatch) {
