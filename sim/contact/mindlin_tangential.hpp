@@ -71,8 +71,10 @@ template <bool Damping, class V, class S = ScalarOf<V>>
     const S k_t = 1.5 * p.mu * f_ne * root * inv_d_max;
     f -= (2.0 * p.c_t * lane::sqrt(m_star * k_t)) * v_t;
   }
-  // delta -> 0 takes delta_max and |f_ne| to 0 together: no force, and nothing to remember.
-  const auto dead = !(d_max > 0.0) || f_ne <= 0.0;
+  // delta -> 0 takes delta_max and |f_ne| to 0 together: no force, and nothing to remember. A
+  // delta_max so small that its inverse overflows (a denormal overlap, whose |f_ne| need not
+  // underflow with it, as a linear spring's does not) is the same limit.
+  const auto dead = !(d_max > 0.0) || !(inv_d_max < 1e300) || f_ne <= 0.0;
   xi = lane::select(dead, V(V::Zero()), xi);
   return lane::select(dead, V(V::Zero()), f);
 }
