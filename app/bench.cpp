@@ -1,5 +1,7 @@
 #include "app/bench.hpp"
 
+#include "sim/contact/hooke_normal.hpp"
+
 #include <omp.h>
 
 #include <algorithm>
@@ -224,6 +226,19 @@ nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
                        {"particle_steps_per_s", rate(t)},
                        {"force_evaluations_particles_per_s", evals_per_s * np},
                        {"cost_of_effect", 1.0 - full_evals / evals_per_s}});
+    }
+    if (base.material.normal_model != NormalModel::Hooke) {
+      // The linear model in place of Hertz's, at its default stiffness (as long an impact).
+      Scene s = base;
+      s.material.normal_model = NormalModel::Hooke;
+      s.material.normal_stiffness = HookeNormal::default_stiffness(s.material);
+      const Timing t = time_variant(s, threads, opt.steps, opt.repeat);
+      const double evals_per_s = force_evaluations_per_s(s, threads, evals, opt.repeat);
+      // The share of the full model's force evaluation that the linear law saves.
+      table.push_back({{"model", "normal_model hooke"},
+                       {"particle_steps_per_s", rate(t)},
+                       {"force_evaluations_particles_per_s", evals_per_s * np},
+                       {"saving_vs_full", 1.0 - full_evals / evals_per_s}});
     }
     out["effects"] = table;
   }

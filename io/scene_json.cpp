@@ -1,5 +1,6 @@
 #include "io/scene_json.hpp"
 
+#include "sim/contact/hooke_normal.hpp"
 #include "sim/sources.hpp"
 
 #include <unistd.h>
@@ -340,7 +341,8 @@ constexpr std::string_view kSceneKeys[] = {"name",      "seed",    "time_step", 
                                            "render",    "effects", "preset",    "description"};
 constexpr std::string_view kMaterialKeys[] = {
     "normal_model",     "density",           "youngs_modulus", "poisson_ratio",     "friction",
-    "rolling_friction", "rolling_stiffness", "normal_damping", "tangential_damping"};
+    "rolling_friction", "rolling_stiffness", "normal_damping", "tangential_damping",
+    "normal_stiffness"};
 constexpr std::string_view kHopperKeys[] = {"diameter", "orifice_diameter", "height",
                                             "wall_friction"};
 constexpr std::string_view kWallTypes[] = {"plane", "cylinder", "bottom"};
@@ -382,6 +384,12 @@ MaterialDef read_material(Reader r) {
   m.rolling_stiffness = r.number("rolling_stiffness", m.rolling_stiffness, kNonNegative);
   m.normal_damping = r.number("normal_damping", m.normal_damping, kNonNegative);
   m.tangential_damping = r.number("tangential_damping", m.tangential_damping, kNonNegative);
+  if (m.normal_model == NormalModel::Hooke) {
+    m.normal_stiffness =
+        r.number("normal_stiffness", HookeNormal::default_stiffness(m), kPositive);
+  } else if (r.has("normal_stiffness")) {
+    fail(r.at("normal_stiffness"), "only applies with normal_model \"hooke\" (a linear spring)");
+  }
   return m;
 }
 

@@ -27,8 +27,8 @@ using Vec3Array = std::array<double, 3>;
 
 // The normal contact force (material.normal_model): the paper's Hertz law (eq. 3-4), or a
 // linear spring-dashpot. Names as in the scene: kNormalModelNames[static_cast<int>(model)].
-enum class NormalModel { Hertz };
-inline constexpr std::array<std::string_view, 1> kNormalModelNames = {"hertz"};
+enum class NormalModel { Hertz, Hooke };
+inline constexpr std::array<std::string_view, 2> kNormalModelNames = {"hertz", "hooke"};
 
 struct MaterialDef {
   NormalModel normal_model = NormalModel::Hertz;
@@ -45,6 +45,10 @@ struct MaterialDef {
   double rolling_stiffness = 1.0;
   double normal_damping = 0.3;      // c_n of eq. 4 [-]
   double tangential_damping = 0.3;  // c_t of eq. 6 [-]
+  // k_n of the linear model (normal_model "hooke") [m g / d]: by default the stiffness whose
+  // impact of two unit spheres at sqrt(g d) lasts as long as Hertz's (sim/contact/hooke_normal.hpp,
+  // 2135 for the paper's material). Not used, and 0, with hertz.
+  double normal_stiffness = 0;
 
   bool operator==(const MaterialDef&) const = default;
 };

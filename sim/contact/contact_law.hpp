@@ -18,6 +18,7 @@
 #include "sim/contact/contact_params.hpp"
 #include "sim/contact/hertz_normal.hpp"
 #include "sim/contact/history.hpp"
+#include "sim/contact/hooke_normal.hpp"
 #include "sim/contact/mindlin_tangential.hpp"
 #include "sim/contact/normal_dashpot.hpp"
 #include "sim/contact/overlap_release.hpp"
@@ -27,7 +28,7 @@
 namespace hopper {
 
 // The normal models, in the order of the scene's NormalModel (Effects::normal is the index).
-using NormalModels = std::tuple<HertzNormal>;
+using NormalModels = std::tuple<HertzNormal, HookeNormal>;
 static_assert(std::tuple_size_v<NormalModels> == kNormalModelNames.size());
 
 // The per-contact history: the parts the sub-models keep, laid out in this order (the pair

@@ -20,6 +20,7 @@ struct ContactParams {
   double c_t = 0;         // tangential damping coefficient [-], eq. 6
   double mu_r = 0;        // rolling friction, a length [d], eq. 8
   double mu_r_visc = 0;   // mu_r' of eq. 8 [m d^2 / sqrt(d/g)]
+  double k_n = 0;         // linear normal stiffness of hooke [m g / d] (0 with hertz)
 };
 
 inline ContactParams make_contact_params(const MaterialDef& m, double friction) {
@@ -33,6 +34,7 @@ inline ContactParams make_contact_params(const MaterialDef& m, double friction) 
   p.c_t = m.tangential_damping;
   p.mu_r = m.rolling_friction;
   p.mu_r_visc = m.rolling_stiffness;
+  p.k_n = m.normal_stiffness;
   return p;
 }
 

@@ -69,6 +69,9 @@ ContactGeometry unit_pair_geometry(double delta, const Vec3& n) {
 
 ContactParams paper_params() {
   MaterialDef m;  // the paper's: mu 0.6, c_n = c_t = 0.3, mu_r 0.001
+  // Every normal model's constants, so that each instantiation has its own (a linear stiffness
+  // for hooke, at its default).
+  m.normal_stiffness = HookeNormal::default_stiffness(m);
   return make_contact_params(m, m.friction);
 }
 

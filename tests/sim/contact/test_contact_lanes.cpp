@@ -29,6 +29,9 @@ struct PairInput {
 
 ContactParams paper_params() {
   MaterialDef m;  // the paper's: E 50000, nu 0.3, mu 0.6, c_n = c_t = 0.3, mu_r 0.001
+  // Every normal model's constants, so that each instantiation has its own (a linear stiffness
+  // for hooke, at its default).
+  m.normal_stiffness = HookeNormal::default_stiffness(m);
   return make_contact_params(m, m.friction);
 }
 
