@@ -22,6 +22,11 @@ long long Args::get_int(const std::string& f, long long def) const {
   }
 }
 
+std::vector<std::string> Args::all(const std::string& f) const {
+  auto it = repeated.find(f);
+  return it == repeated.end() ? std::vector<std::string>{} : it->second;
+}
+
 Args parse_args(int argc, char** argv, const std::vector<std::string>& valued,
                 const std::vector<std::string>& switches) {
   Args a;
@@ -50,6 +55,7 @@ Args parse_args(int argc, char** argv, const std::vector<std::string>& valued,
       a.sets.push_back(value);
     } else {
       a.flags[name] = value;
+      if (is_valued) a.repeated[name].push_back(value);
     }
   }
   return a;

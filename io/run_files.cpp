@@ -2,9 +2,11 @@
 
 #include <cerrno>
 #include <cinttypes>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <stdexcept>
 #include <type_traits>
@@ -240,6 +242,76 @@ void SeriesWriter::append(const SeriesRow& r) {
     fail(path_, "cannot write row " + std::to_string(rows_ + 1) + ": " + errno_text());
   }
   ++rows_;
+}
+
+std::vector<SeriesRow> read_series(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open: " + errno_text());
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto fields = [](const std::string& line) {
+    std::vector<std::string> out;
+    std::size_t start = 0;
+    for (std::size_t k = 0; k <= line.size(); ++k) {
+      if (k == line.size() || line[k] == ',') {
+        out.push_back(line.substr(start, k - start));
+        start = k + 1;
+      }
+    }
+    return out;
+  };
+  std::vector<std::string> lines;
+  std::size_t start = 0;
+  for (std::size_t k = 0; k < text.size(); ++k) {
+    if (text[k] != '\n') continue;
+    lines.push_back(text.substr(start, k - start));
+    start = k + 1;
+  }
+  if (lines.empty()) fail(path, "no header line");
+  const std::vector<std::string> header = fields(lines[0]);
+  const auto column = [&](const char* name, bool required) -> int {
+    for (std::size_t k = 0; k < header.size(); ++k)
+      if (header[k] == name) return static_cast<int>(k);
+    if (required) fail(path, std::string("no column ") + name);
+    return -1;
+  };
+  const int c_time = column("time", true), c_stage = column("stage", true),
+            c_particles = column("particles", true), c_discharged = column("discharged", true),
+            c_ke = column("kinetic_energy", true), c_fx = column("wall_force_x", true),
+            c_fy = column("wall_force_y", true), c_fz = column("wall_force_z", true),
+            c_dt = column("discharge_time", false), c_rot = column("rotational_energy", false),
+            c_pot = column("potential_energy", false), c_el = column("elastic_energy", false),
+            c_contacts = column("contacts", false);
+  std::vector<SeriesRow> rows;
+  for (std::size_t n = 1; n < lines.size(); ++n) {
+    if (lines[n].empty()) continue;
+    const std::vector<std::string> f = fields(lines[n]);
+    const auto number = [&](int c) {
+      if (c < 0) return 0.0;
+      if (static_cast<std::size_t>(c) >= f.size()) {
+        fail(path, "line " + std::to_string(n + 1) + ": too few fields");
+      }
+      char* end = nullptr;
+      const double v = std::strtod(f[c].c_str(), &end);
+      if (f[c].empty() || *end != 0) {
+        fail(path, "line " + std::to_string(n + 1) + ": '" + f[c] + "' is not a number");
+      }
+      return v;
+    };
+    SeriesRow r;
+    r.time = number(c_time);
+    r.stage = static_cast<int>(number(c_stage));
+    r.particles = static_cast<std::int64_t>(number(c_particles));
+    r.discharged = static_cast<std::int64_t>(number(c_discharged));
+    r.kinetic_energy = number(c_ke);
+    r.wall_force = {number(c_fx), number(c_fy), number(c_fz)};
+    r.discharge_time = c_dt >= 0 ? number(c_dt) : r.time;
+    r.rotational_energy = number(c_rot);
+    r.potential_energy = number(c_pot);
+    r.elastic_energy = number(c_el);
+    r.contacts = static_cast<std::int64_t>(number(c_contacts));
+    rows.push_back(r);
+  }
+  return rows;
 }
 
 }  // namespace hopper

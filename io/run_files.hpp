@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 namespace hopper {
 
@@ -85,6 +86,13 @@ class SeriesWriter {
   std::FILE* file_ = nullptr;
   std::int64_t rows_ = 0;
 };
+
+// Reads series.csv back: every complete row (a last line without its newline, left by a killed
+// writer, is left out), columns found by the header's names, so that files with fewer columns
+// (the eight SPEC.md fixes) read too, the others keeping their defaults. Throws
+// std::runtime_error naming the file when it cannot be read, lacks one of the eight columns, or
+// a field is not a number.
+std::vector<SeriesRow> read_series(const std::string& path);
 
 // Writes `j` to `path` atomically (PATH.tmp, then rename over), pretty-printed with 2 spaces
 // and a final newline. Throws std::runtime_error naming the file.

@@ -241,6 +241,54 @@ TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
   EXPECT_FALSE(std::getline(text, line));
 }
 
+TEST_F(RunFiles, SeriesReadsBackWhatWasWritten) {
+  const std::string file = path("series.csv");
+  {
+    SeriesWriter w(file);
+    for (int k = 0; k < 4; ++k) {
+      SeriesRow r;
+      r.time = 0.1 * k + 1e-4 / 3;
+      r.stage = k / 2;
+      r.particles = 2500 - 7 * k;
+      r.discharged = 7 * k;
+      r.kinetic_energy = 12.5 * k;
+      r.wall_force = Eigen::Vector3d(0.5, -1.0 / 3, -2500.25);
+      r.discharge_time = r.time - 0.05;
+      r.contacts = 6000 + k;
+      w.append(r);
+    }
+  }
+  const std::vector<SeriesRow> rows = read_series(file);
+  ASSERT_EQ(rows.size(), 4u);
+  // series.csv keeps 10 significant digits.
+  EXPECT_NEAR(rows[3].time, 0.3 + 1e-4 / 3, 1e-9);
+  EXPECT_EQ(rows[3].stage, 1);
+  EXPECT_EQ(rows[3].particles, 2479);
+  EXPECT_EQ(rows[3].discharged, 21);
+  EXPECT_NEAR(rows[2].wall_force.y(), -1.0 / 3, 1e-9);
+  EXPECT_NEAR(rows[3].discharge_time, rows[3].time - 0.05, 1e-9);
+  EXPECT_EQ(rows[0].contacts, 6000);
+  // The eight columns SPEC.md fixes are enough (discharge_time is then the time), and a last
+  // line without its newline (a killed writer's) is left out.
+  std::ofstream(path("short.csv"))
+      << "time,stage,particles,discharged,kinetic_energy,wall_force_x,wall_force_y,wall_force_z\n"
+      << "1.5,0,10,2,0.1,0,0,-10\n"
+      << "1.6,0,9,3,0.1,0,0";
+  const std::vector<SeriesRow> short_rows = read_series(path("short.csv"));
+  ASSERT_EQ(short_rows.size(), 1u);
+  EXPECT_EQ(short_rows[0].discharged, 2);
+  EXPECT_EQ(short_rows[0].discharge_time, 1.5);
+  // A missing column or a field that is not a number: the file is named.
+  std::ofstream(path("bad.csv")) << "time,stage,particles\n1,0,3\n";
+  EXPECT_NE(message_of([&] { read_series(path("bad.csv")); }).find("bad.csv"), std::string::npos);
+  EXPECT_NE(message_of([&] { read_series(path("bad.csv")); }).find("discharged"),
+            std::string::npos);
+  std::ofstream(path("nan.csv"))
+      << "time,stage,particles,discharged,kinetic_energy,wall_force_x,wall_force_y,wall_force_z\n"
+      << "1.5,0,10,x,0.1,0,0,-10\n";
+  EXPECT_NE(message_of([&] { read_series(path("nan.csv")); }).find("line 2"), std::string::npos);
+}
+
 TEST_F(RunFiles, SeriesWriterMovesClosesAndReportsErrors) {
   SeriesWriter a(path("series.csv"));
   a.append(SeriesRow{});
