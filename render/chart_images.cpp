@@ -1,13 +1,18 @@
 // weighting_function (Fig. 4): the temporal f(s) and spatial g(s) kernels for several widths,
-// as two line charts (vtkChartXY) side by side.
+// as two line charts (vtkChartXY) side by side; and `hopper sweep`'s pareto.png, error against
+// cost (a vtkChartXY of points, with a context item of its own for the point labels).
 #include <vtkAxis.h>
 #include <vtkChartLegend.h>
 #include <vtkChartXY.h>
+#include <vtkContext2D.h>
 #include <vtkContextActor.h>
+#include <vtkContextItem.h>
 #include <vtkContextScene.h>
 #include <vtkDoubleArray.h>
+#include <vtkObjectFactory.h>
 #include <vtkPen.h>
 #include <vtkPlot.h>
+#include <vtkPlotPoints.h>
 #include <vtkRenderer.h>
 #include <vtkTable.h>
 #include <vtkTextProperty.h>
@@ -26,7 +31,9 @@ namespace {
 
 // Line colours, one per width, in order.
 constexpr unsigned char kPalette[][3] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44},
-                                         {214, 39, 40},  {148, 103, 189}, {140, 86, 75}};
+                                         {214, 39, 40},  {148, 103, 189}, {140, 86, 75},
+                                         {227, 119, 194}, {23, 190, 207}, {188, 189, 34}};
+constexpr std::size_t kColours = sizeof kPalette / sizeof kPalette[0];
 
 std::string width_name(const char* symbol, double w) {
   char text[48];
@@ -64,7 +71,7 @@ vtkSmartPointer<vtkChartXY> kernel_chart(const std::string& title, const char* x
   for (std::size_t k = 0; k < widths.size(); ++k) {
     vtkPlot* line = chart->AddPlot(vtkChart::LINE);
     line->SetInputData(table, 0, static_cast<vtkIdType>(k + 1));
-    const unsigned char* c = kPalette[k % (sizeof kPalette / sizeof kPalette[0])];
+    const unsigned char* c = kPalette[k % kColours];
     line->SetColor(c[0], c[1], c[2], 255);
     line->SetWidth(2.0);
   }
@@ -124,6 +131,249 @@ Image render_weighting_function(const WeightingInput& in, const ImageOptions& op
   c.add_title("weighting_function (" + kernel + " kernel)  " +
               discharge_time_text(in.discharge_time));
   return c.render();
+}
+
+// ---- pareto.png ------------------------------------------------------------------------------
+
+namespace {
+
+// A data point to scene coordinates (pixels from the bottom left) through the chart's axes as
+// laid out by its last Paint: each axis runs from Point1 to Point2 over [Minimum, Maximum],
+// which are log10 values on a log axis.
+std::array<float, 2> to_scene(vtkChartXY* chart, double x, double y) {
+  const auto map = [](vtkAxis* a, double v, int component) {
+    const double s = a->GetLogScaleActive() ? std::log10(v) : v;
+    const float* p1 = a->GetPoint1();
+    const float* p2 = a->GetPoint2();
+    const double lo = a->GetMinimum(), hi = a->GetMaximum();
+    return static_cast<float>(p1[component] + (s - lo) / (hi - lo) * (p2[component] - p1[component]));
+  };
+  return {map(chart->GetAxis(vtkAxis::BOTTOM), x, 0), map(chart->GetAxis(vtkAxis::LEFT), y, 1)};
+}
+
+// The row labels, drawn after the chart (the scene paints its items in order, so the axes
+// are laid out by then) beside each row's highest point.
+class PointLabels : public vtkContextItem {
+ public:
+  static PointLabels* New();
+  vtkTypeMacro(PointLabels, vtkContextItem)
+
+  struct Label {
+    double x = 0, y = 0;
+    std::string text;
+  };
+  vtkChartXY* chart = nullptr;
+  std::vector<Label> labels;
+  int font = 12;
+
+  bool Paint(vtkContext2D* painter) override {
+    vtkTextProperty* t = painter->GetTextProp();
+    t->SetFontSize(font);
+    t->SetColor(0.15, 0.15, 0.15);
+    t->SetJustificationToLeft();
+    t->SetVerticalJustificationToBottom();
+    t->SetBold(false);
+    t->SetItalic(false);
+    t->SetFontFamilyToArial();
+    const float right = chart->GetAxis(vtkAxis::BOTTOM)->GetPoint2()[0];
+    const float f = static_cast<float>(font);
+    for (const Label& l : labels) {
+      const std::array<float, 2> p = to_scene(chart, l.x, l.y);
+      // Labels that would run past the plot's right end are drawn to the left of the point.
+      const bool flip = p[0] + 0.6f * f * static_cast<float>(l.text.size()) > right;
+      if (flip) {
+        t->SetJustificationToRight();
+      } else {
+        t->SetJustificationToLeft();
+      }
+      painter->ApplyTextProp(t);
+      painter->DrawString(flip ? p[0] - 0.6f * f : p[0] + 0.6f * f, p[1] + 0.3f * f, l.text);
+    }
+    return true;
+  }
+};
+vtkStandardNewMacro(PointLabels);
+
+bool drawable(double v) { return std::isfinite(v); }
+
+}  // namespace
+
+std::array<unsigned char, 3> ParetoLayout::colour(std::size_t series) const {
+  const unsigned char* c = kPalette[series % kColours];
+  return {c[0], c[1], c[2]};
+}
+
+Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout* layout) {
+  const std::size_t rows = in.cost.size();
+  const auto has_cost = [&](std::size_t r) { return r < rows && drawable(in.cost[r]) && in.cost[r] > 0; };
+  // The axes: logarithmic where the values span enough and are all > 0.
+  double c_lo = INFINITY, c_hi = -INFINITY, e_lo = INFINITY, e_hi = -INFINITY, e_min_all = INFINITY;
+  for (std::size_t r = 0; r < rows; ++r) {
+    if (!has_cost(r)) continue;
+    c_lo = std::min(c_lo, in.cost[r]);
+    c_hi = std::max(c_hi, in.cost[r]);
+    for (const ParetoSeries& s : in.series) {
+      if (r >= s.error.size() || !drawable(s.error[r]) || static_cast<int>(r) == in.reference) continue;
+      const double e = std::abs(s.error[r]);
+      e_min_all = std::min(e_min_all, e);
+      if (e > 0) e_lo = std::min(e_lo, e);
+      e_hi = std::max(e_hi, e);
+    }
+  }
+  const bool any_cost = c_hi >= c_lo;
+  const bool any_error = e_hi >= e_min_all;
+  const bool log_x = any_cost && c_lo > 0 && c_hi / c_lo > 4;
+  const bool log_y = any_error && e_lo < INFINITY && e_hi / e_lo > 10 && e_hi > 0;
+  const auto shown = [&](std::size_t r, double e) {
+    return has_cost(r) && drawable(e) && (!log_y || std::abs(e) > 0);
+  };
+
+  Canvas c(opt.width, opt.height);
+  const int font = c.font_size(0.026);
+  auto chart = vtkSmartPointer<vtkChartXY>::New();
+  chart->SetTitle(in.title);
+  chart->GetTitleProperties()->SetFontSize(font + 2);
+  chart->GetTitleProperties()->SetColor(0, 0, 0);
+  chart->SetShowLegend(true);
+  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
+  // Top right, over the room left above the points (the error axis reaches well above them).
+  chart->GetLegend()->SetHorizontalAlignment(vtkChartLegend::RIGHT);
+  chart->GetLegend()->SetVerticalAlignment(vtkChartLegend::TOP);
+
+  ParetoLayout out;
+  out.log_x = log_x;
+  out.log_y = log_y;
+  out.points.assign(in.series.size(), std::vector<std::array<int, 2>>(rows, {-1, -1}));
+  std::vector<std::size_t> plotted;  // series drawn
+  for (std::size_t k = 0; k < in.series.size(); ++k) {
+    const ParetoSeries& s = in.series[k];
+    auto table = vtkSmartPointer<vtkTable>::New();
+    auto x = vtkSmartPointer<vtkDoubleArray>::New();
+    x->SetName("cost");
+    auto y = vtkSmartPointer<vtkDoubleArray>::New();
+    y->SetName(s.name.c_str());
+    for (std::size_t r = 0; r < rows && r < s.error.size(); ++r) {
+      if (static_cast<int>(r) == in.reference || !shown(r, s.error[r])) continue;
+      x->InsertNextValue(in.cost[r]);
+      y->InsertNextValue(std::abs(s.error[r]));
+    }
+    if (x->GetNumberOfValues() == 0) continue;
+    table->AddColumn(x);
+    table->AddColumn(y);
+    vtkPlot* p = chart->AddPlot(vtkChart::POINTS);
+    p->SetInputData(table, 0, 1);
+    const unsigned char* col = kPalette[k % kColours];
+    p->SetColor(col[0], col[1], col[2], 255);
+    if (auto* pts = vtkPlotPoints::SafeDownCast(p)) {
+      pts->SetMarkerStyle(vtkPlotPoints::CIRCLE);
+      pts->SetMarkerSize(static_cast<float>(std::max(6, font * 2 / 3)));
+    }
+    plotted.push_back(k);
+  }
+
+  // Axis ranges, fixed here so that the map from data to pixels is known.
+  std::array<double, 2> xr{0, 1}, yr{0, 1};
+  if (any_cost) {
+    if (log_x) {
+      xr = {c_lo / 1.5, c_hi * 2.5};  // room on the right for the labels
+    } else {
+      const double span = std::max(c_hi - c_lo, 0.1 * std::max(c_hi, 1e-9));
+      xr = {std::max(0.0, c_lo - 0.1 * span), c_hi + 0.45 * span};
+    }
+  }
+  if (any_error) {
+    if (log_y) {
+      // Room for the legend above the points: a decade per three series.
+      yr = {e_lo / 2, e_hi * 3 * std::pow(10.0, std::ceil(static_cast<double>(plotted.size() + 1) / 3))};
+    } else {
+      yr = {0, (e_hi > 0 ? e_hi : 1.0) * (1.25 + 0.12 * static_cast<double>(plotted.size() + 1))};
+    }
+  }
+  if (in.reference >= 0 && has_cost(static_cast<std::size_t>(in.reference))) {
+    // The reference row: a dashed vertical line over the whole error range.
+    auto table = vtkSmartPointer<vtkTable>::New();
+    auto x = vtkSmartPointer<vtkDoubleArray>::New();
+    x->SetName("cost");
+    auto y = vtkSmartPointer<vtkDoubleArray>::New();
+    y->SetName("reference row");
+    const double rc = in.cost[static_cast<std::size_t>(in.reference)];
+    x->InsertNextValue(rc);
+    x->InsertNextValue(rc);
+    y->InsertNextValue(yr[0] > 0 ? yr[0] : 0.0);
+    y->InsertNextValue(yr[1]);
+    table->AddColumn(x);
+    table->AddColumn(y);
+    vtkPlot* line = chart->AddPlot(vtkChart::LINE);
+    line->SetInputData(table, 0, 1);
+    line->SetColor(90, 90, 90, 255);
+    line->SetWidth(1.5);
+    line->GetPen()->SetLineType(vtkPen::DASH_LINE);
+  }
+  for (const int a : {vtkAxis::BOTTOM, vtkAxis::LEFT}) {
+    vtkAxis* axis = chart->GetAxis(a);
+    const bool bottom = a == vtkAxis::BOTTOM;
+    axis->SetTitle(bottom ? in.x_title + (log_x ? " (log)" : "")
+                          : in.y_title + (log_y ? " (log; 0 not shown)" : ""));
+    axis->GetTitleProperties()->SetFontSize(font);
+    axis->GetTitleProperties()->SetColor(0, 0, 0);
+    axis->GetLabelProperties()->SetFontSize(font - 1);
+    axis->GetLabelProperties()->SetColor(0, 0, 0);
+    axis->SetLogScale(bottom ? log_x : log_y);
+    // A linear axis: ticks spaced for their labels to fit (the default crowds them). A log axis
+    // keeps the default, which labels the decades.
+    if (!(bottom ? log_x : log_y)) axis->SetTickLabelAlgorithm(vtkAxis::TICK_WILKINSON_EXTENDED);
+    axis->SetBehavior(vtkAxis::FIXED);
+    const std::array<double, 2>& r = bottom ? xr : yr;
+    axis->SetUnscaledRange(r[0], r[1]);
+  }
+
+  // Each row's label beside its highest point (or, for a row without points, at the top).
+  auto labels = vtkSmartPointer<PointLabels>::New();
+  labels->chart = chart;
+  labels->font = std::max(7, font - 2);
+  for (std::size_t r = 0; r < rows; ++r) {
+    if (!has_cost(r) || r >= in.labels.size()) continue;
+    double top = -INFINITY;
+    for (const std::size_t k : plotted) {
+      const ParetoSeries& s = in.series[k];
+      if (r < s.error.size() && static_cast<int>(r) != in.reference && shown(r, s.error[r])) {
+        top = std::max(top, std::abs(s.error[r]));
+      }
+    }
+    const bool reference = static_cast<int>(r) == in.reference;
+    if (!(top > -INFINITY)) {
+      if (!reference) continue;
+      // The reference's label near the bottom of its line, below the legend.
+      top = log_y ? yr[0] * 1.2 : 0.03 * yr[1];
+    }
+    labels->labels.push_back({in.cost[r], top, (reference ? "reference: " : "") + in.labels[r]});
+  }
+
+  auto scene = vtkSmartPointer<vtkContextScene>::New();
+  const float W = static_cast<float>(opt.width), H = static_cast<float>(opt.height);
+  chart->SetAutoSize(false);
+  chart->SetSize(vtkRectf(0.01f * W, 0.01f * H, 0.98f * W, 0.97f * H));
+  scene->AddItem(chart);
+  scene->AddItem(labels);
+  auto actor = vtkSmartPointer<vtkContextActor>::New();
+  actor->SetScene(scene);
+  c.renderer()->AddActor(actor);
+  scene->SetRenderer(c.renderer());
+  Image img = c.render();
+
+  if (layout) {
+    for (const std::size_t k : plotted) {
+      const ParetoSeries& s = in.series[k];
+      for (std::size_t r = 0; r < rows && r < s.error.size(); ++r) {
+        if (static_cast<int>(r) == in.reference || !shown(r, s.error[r])) continue;
+        const std::array<float, 2> p = to_scene(chart, in.cost[r], std::abs(s.error[r]));
+        out.points[k][r] = {static_cast<int>(std::floor(p[0])),
+                            opt.height - 1 - static_cast<int>(std::floor(p[1]))};
+      }
+    }
+    *layout = std::move(out);
+  }
+  return img;
 }
 
 }  // namespace hopper

@@ -5,8 +5,10 @@
 // legend instead). The same input gives the same pixels.
 #pragma once
 
+#include <array>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "analysis/fields.hpp"
 #include "analysis/kernels.hpp"
@@ -59,6 +61,35 @@ struct WeightingInput {
   double discharge_time = 0;                     // for the title [sqrt(d/g)]
 };
 Image render_weighting_function(const WeightingInput& in, const ImageOptions& options);
+
+// `hopper sweep`'s pareto.png: the error of each row of a sweep against what it cost, one
+// point per row and error series, each row labelled with its varied values; the reference row
+// (whose errors are 0 by definition) as a dashed vertical line at its cost. Errors are drawn as
+// |value|. An axis is logarithmic when its values span more than a factor 4 (cost) or 10
+// (error) and are all > 0; points that a log axis cannot show (0, NaN) are left out, as are
+// series with no point to draw.
+struct ParetoSeries {
+  std::string name;           // legend entry, e.g. "discharge_rate_error"
+  std::vector<double> error;  // per row; NaN: none
+};
+struct ParetoInput {
+  std::string title;
+  std::string x_title = "wall time [s]";
+  std::string y_title = "|relative error|";
+  std::vector<double> cost;         // per row (x); rows with a cost that is not > 0 are left out
+  std::vector<std::string> labels;  // per row
+  std::vector<ParetoSeries> series;
+  int reference = -1;  // the reference row (-1: none drawn)
+};
+// Where the points fell in the image (pixel column, row from the top), per series and row;
+// {-1, -1} for a point not drawn. And the axes chosen.
+struct ParetoLayout {
+  std::vector<std::vector<std::array<int, 2>>> points;
+  bool log_x = false, log_y = false;
+  std::array<unsigned char, 3> colour(std::size_t series) const;  // of the series' markers
+};
+Image render_pareto(const ParetoInput& in, const ImageOptions& options,
+                    ParetoLayout* layout = nullptr);
 
 // Figs. 7-10: a field of the frame as a filled contour map over the r-z plane mirrored about
 // the axis (x = -r on the left); velocity_field as arrows (u_r, u_z) over the speed. `kind` is
