@@ -11,6 +11,7 @@
 #include "app/cli.hpp"
 #include "app/progress.hpp"
 #include "app/run_job.hpp"
+#include "app/sweep.hpp"
 #include "io/scene_json.hpp"
 #include "server/http_server.hpp"
 #include "sim/simulation.hpp"
@@ -34,6 +35,8 @@ const char* kUsage =
     "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects] [--averaging]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
+    "  hopper sweep SCENE.json --vary KEY.PATH=V1,V2,... [--vary ...] [--reference KEY.PATH=V]...\n"
+    "               [--out DIR] [--threads K] [--set KEY.PATH=VALUE]...   (hopper sweep --help)\n"
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
     "               [--max-runs N] [--max-particles N] [--max-body BYTES] [--threads K]\n"
     "               [--scenes DIR] [--web DIR] [--http-threads N] [--start PRESET]\n"
@@ -148,6 +151,40 @@ int cmd_average(const hopper::Args& a) {
   return r.stopped ? 1 : 0;
 }
 
+// Runs the scene once per combination of the varied values (app/sweep.hpp); the table on
+// stdout, progress on stderr.
+int cmd_sweep(const hopper::Args& a) {
+  if (a.has("help")) {
+    std::cout << hopper::kSweepHelp;
+    return 0;
+  }
+  if (a.positional.size() != 1) throw hopper::UsageError("sweep takes one SCENE.json");
+  hopper::SweepOptions opt;
+  opt.scene_path = a.positional[0];
+  opt.sets = a.sets;
+  opt.varies = a.all("vary");
+  opt.references = a.all("reference");
+  opt.out_dir = a.get("out", "");
+  opt.threads = static_cast<int>(a.get_int("threads", 0));
+  if (opt.threads < 0) throw hopper::UsageError("--threads must be >= 0");
+  opt.stop = &g_stop;
+  opt.log = [](const std::string& line) { std::cerr << line << "\n"; };
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  hopper::SweepResult r;
+  try {
+    r = hopper::run_sweep(opt);
+  } catch (const hopper::SceneError& e) {
+    std::cerr << "hopper sweep: " << e.what() << "\n";
+    return 2;
+  }
+  std::cout << r.table;
+  std::cerr << "hopper sweep: " << r.rows.size() << " rows (" << r.failed << " not finished) from "
+            << r.simulations << " simulation" << (r.simulations == 1 ? "" : "s") << "; "
+            << r.csv_path << ", " << r.png_path << "\n";
+  return r.stopped ? 1 : 0;
+}
+
 // The HTTP service until SIGINT/SIGTERM; then every run is stopped and its files closed.
 int cmd_serve(const hopper::Args& a) {
   if (!a.positional.empty()) throw hopper::UsageError("serve takes no positional arguments");
@@ -237,12 +274,13 @@ int main(int argc, char** argv) {
         argc, argv,
         {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
          "web", "scenes", "start", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
-         "http-threads"},
+         "http-threads", "vary", "reference"},
         {"effects", "averaging", "help"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "validate") return cmd_validate(a);
     if (a.command == "bench") return cmd_bench(a);
     if (a.command == "average") return cmd_average(a);
+    if (a.command == "sweep") return cmd_sweep(a);
     if (a.command == "serve") return cmd_serve(a);
     if (a.command == "help" || a.command == "--help" || a.command == "-h" || a.has("help")) {
       std::cout << kUsage;
