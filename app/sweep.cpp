@@ -923,7 +923,17 @@ SweepResult run_sweep(const SweepOptions& opt) {
     log("sweep: no field errors: the reference row has no frames");
   }
 
-  // Errors against the reference row.
+  // Errors against the reference row; a metric the reference lacks has none, and is said.
+  for (const char* m : {"discharge_rate", "packing_fraction", "corner_stress"}) {
+    if (rows[ref].state == "finished" && !std::isfinite(rows[ref].value(m)) &&
+        std::any_of(rows.begin(), rows.end(),
+                    [&](const Row& r) { return std::isfinite(r.value(m)); })) {
+      log(std::string("sweep: the reference row has no ") + m +
+          (std::string(m) == "discharge_rate" ? " (its run did not get past 60 % discharged)"
+                                              : "") +
+          ", so no row has " + m + "_error");
+    }
+  }
   std::vector<std::string> metrics = {"packing_fraction", "bed_height",  "discharge_rate",
                                       "corner_stress",    "restitution", "contact_time"};
   metrics.insert(metrics.end(), field_values.begin(), field_values.end());
