@@ -57,7 +57,8 @@ const char* const kSweepHelp =
     "  <key path>            the varied values, one column per --vary\n"
     "  wall_seconds          the row's simulation (fill, settle, discharge, in-run averaging and\n"
     "                        images as the scene asks), plus its replay for an averaging row\n"
-    "  particle_steps_per_s  of the row's simulation, over the whole run\n"
+    "  particle_steps_per_s  of the row's simulation: particles x steps (from series.csv, as the\n"
+    "                        particles leave) over its wall time\n"
     "  packing_fraction      of the settled bed when the orifice opened\n"
     "  bed_height            the same, in d\n"
     "  discharge_rate        least-squares slope of discharged vs time over the series.csv rows\n"
@@ -256,7 +257,6 @@ void simulation_metrics(const LoadedScene& loaded, const RunStatus& st, const fs
                         Row& row) {
   row.v["simulation_seconds"] = st.wall_seconds;
   row.v["wall_seconds"] = st.wall_seconds;
-  row.v["particle_steps_per_s"] = st.particle_steps_per_s;
   double bulk = kNaN;
   if (st.extra.contains("packing")) {
     const json& p = st.extra["packing"];
@@ -272,6 +272,16 @@ void simulation_metrics(const LoadedScene& loaded, const RunStatus& st, const fs
       pts.reserve(rows.size());
       for (const SeriesRow& r : rows) {
         pts.push_back({r.time, static_cast<double>(r.discharged)});
+      }
+      // Particle-steps done: the particles of each row times the steps to the next (status.json's
+      // figure multiplies every step by the particles left at the end, which a discharge
+      // makes small).
+      double particle_time = 0;
+      for (std::size_t k = 0; k + 1 < rows.size(); ++k) {
+        particle_time += static_cast<double>(rows[k].particles) * (rows[k + 1].time - rows[k].time);
+      }
+      if (st.wall_seconds > 0) {
+        row.v["particle_steps_per_s"] = particle_time / loaded.scene.time_step / st.wall_seconds;
       }
       const double initial = static_cast<double>(rows.front().particles + rows.front().discharged);
       const DischargeFit fit = fit_discharge_rate(pts, initial);

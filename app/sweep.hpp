@@ -36,7 +36,8 @@
 //   wall_seconds          the row's wall time: its simulation's (the whole run: fill, settle,
 //                         discharge, averaging and images as the scene asks), plus its replay's
 //                         for an averaging row
-//   particle_steps_per_s  of its simulation (particles x steps / wall second, whole run)
+//   particle_steps_per_s  of its simulation: the particles of each series.csv row times the steps
+//                         to the next, summed, over its wall time (the whole run)
 //   packing_fraction      of the settled bed when the orifice opened (status.json "packing")
 //   bed_height            the same [d]
 //   discharge_rate        least-squares slope of discharged against time over the rows of

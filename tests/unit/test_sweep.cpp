@@ -215,6 +215,16 @@ TEST(SweepRun, CsvHeaderAndTheReferenceRowsZeroErrors) {
     const double w = std::stod(row[index_of(r.header, "beverloo_rate")]);
     EXPECT_NEAR(rate / w, 1.0, 0.3);
   }
+  // The throughput counts the particles as they leave: between the particles at the end and
+  // at the start, times the steps, per wall second.
+  for (std::size_t k = 0; k < 2; ++k) {
+    const RunStatus st =
+        read_status((temp.path() / "sweep" / "runs" / ("00" + std::to_string(k))).string());
+    const double done = std::stod(r.rows[k][index_of(r.header, "particle_steps_per_s")]) *
+                        std::stod(r.rows[k][index_of(r.header, "wall_seconds")]);
+    EXPECT_GT(done, 0.99 * static_cast<double>(st.step * st.particles));
+    EXPECT_LT(done, 1.01 * static_cast<double>(st.step * 400));
+  }
   EXPECT_TRUE(fs::is_directory(temp.path() / "sweep" / "runs" / "000"));
   EXPECT_TRUE(fs::is_directory(temp.path() / "sweep" / "runs" / "001"));
   const Image png = read_png(r.png_path);
