@@ -1054,7 +1054,9 @@ SweepResult run_sweep(const SweepOptions& opt) {
     }
     if (any_averaging) plotted.push_back("field_error");
     for (const std::string& name : plotted) {
-      ParetoSeries s{name, {}};
+      // The closed-form and energy errors are not relative to the reference row: drawn on it too.
+      ParetoSeries s{
+          name, {}, name.find("_vs_closed_form") == std::string::npos && name != "energy_drift"};
       bool some = false;
       for (const Row& r : rows) {
         const double v = r.value(name);

@@ -205,6 +205,10 @@ std::array<unsigned char, 3> ParetoLayout::colour(std::size_t series) const {
 
 Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout* layout) {
   const std::size_t rows = in.cost.size();
+  // The reference row's point of a series relative to it (0 by definition) is not drawn.
+  const auto skipped = [&](const ParetoSeries& s, std::size_t r) {
+    return s.relative_to_reference && static_cast<int>(r) == in.reference;
+  };
   const auto has_cost = [&](std::size_t r) { return r < rows && drawable(in.cost[r]) && in.cost[r] > 0; };
   // The axes: logarithmic where the values span enough and are all > 0.
   double c_lo = INFINITY, c_hi = -INFINITY, e_lo = INFINITY, e_hi = -INFINITY, e_min_all = INFINITY;
@@ -213,7 +217,7 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout
     c_lo = std::min(c_lo, in.cost[r]);
     c_hi = std::max(c_hi, in.cost[r]);
     for (const ParetoSeries& s : in.series) {
-      if (r >= s.error.size() || !drawable(s.error[r]) || static_cast<int>(r) == in.reference) continue;
+      if (r >= s.error.size() || !drawable(s.error[r]) || skipped(s, r)) continue;
       const double e = std::abs(s.error[r]);
       e_min_all = std::min(e_min_all, e);
       if (e > 0) e_lo = std::min(e_lo, e);
@@ -253,7 +257,7 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout
     auto y = vtkSmartPointer<vtkDoubleArray>::New();
     y->SetName(s.name.c_str());
     for (std::size_t r = 0; r < rows && r < s.error.size(); ++r) {
-      if (static_cast<int>(r) == in.reference || !shown(r, s.error[r])) continue;
+      if (skipped(s, r) || !shown(r, s.error[r])) continue;
       x->InsertNextValue(in.cost[r]);
       y->InsertNextValue(std::abs(s.error[r]));
     }
@@ -336,7 +340,7 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout
     double top = -INFINITY;
     for (const std::size_t k : plotted) {
       const ParetoSeries& s = in.series[k];
-      if (r < s.error.size() && static_cast<int>(r) != in.reference && shown(r, s.error[r])) {
+      if (r < s.error.size() && !skipped(s, r) && shown(r, s.error[r])) {
         top = std::max(top, std::abs(s.error[r]));
       }
     }
@@ -365,7 +369,7 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout
     for (const std::size_t k : plotted) {
       const ParetoSeries& s = in.series[k];
       for (std::size_t r = 0; r < rows && r < s.error.size(); ++r) {
-        if (static_cast<int>(r) == in.reference || !shown(r, s.error[r])) continue;
+        if (skipped(s, r) || !shown(r, s.error[r])) continue;
         const std::array<float, 2> p = to_scene(chart, in.cost[r], std::abs(s.error[r]));
         out.points[k][r] = {static_cast<int>(std::floor(p[0])),
                             opt.height - 1 - static_cast<int>(std::floor(p[1]))};

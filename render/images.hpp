@@ -64,13 +64,17 @@ Image render_weighting_function(const WeightingInput& in, const ImageOptions& op
 
 // `hopper sweep`'s pareto.png: the error of each row of a sweep against what it cost, one
 // point per row and error series, each row labelled with its varied values; the reference row
-// (whose errors are 0 by definition) as a dashed vertical line at its cost. Errors are drawn as
+// as a dashed vertical line at its cost (its points drawn only for the series that are not
+// relative to it). Errors are drawn as
 // |value|. An axis is logarithmic when its values span more than a factor 4 (cost) or 10
 // (error) and are all > 0; points that a log axis cannot show (0, NaN) are left out, as are
 // series with no point to draw.
 struct ParetoSeries {
   std::string name;           // legend entry, e.g. "discharge_rate_error"
   std::vector<double> error;  // per row; NaN: none
+  // An error against the reference row (0 there by definition, so the reference is not drawn);
+  // false for an error against something else (a closed form), drawn on every row.
+  bool relative_to_reference = true;
 };
 struct ParetoInput {
   std::string title;

@@ -103,6 +103,21 @@ TEST(RenderPareto, PointsAreWhereTheLogAxesPutThemInTheirSeriesColour) {
       0.01);
 }
 
+TEST(RenderPareto, ASeriesNotRelativeToTheReferenceIsDrawnOnItToo) {
+  ParetoInput in = sample_input();
+  // An error against a closed form: the reference row has one as every other row.
+  in.series.push_back({"contact_time_vs_closed_form", {1e-4, 3e-4, 1e-3, 0.02}, false});
+  ParetoLayout layout;
+  const Image img = render_pareto(in, ImageOptions{800, 600, "speed", {}}, &layout);
+  ASSERT_EQ(layout.points.size(), 3u);
+  EXPECT_EQ(layout.points[0][0][0], -1);  // relative to the reference: not on it
+  const auto p = layout.points[2][0];
+  ASSERT_GE(p[0], 0);
+  EXPECT_GE(share_near(img, p, 1, layout.colour(2)), 0.5);
+  // On the reference's cost: right of every other row.
+  EXPECT_GT(p[0], layout.points[2][1][0]);
+}
+
 TEST(RenderPareto, LinearAxesWhenTheValuesSpanLittle) {
   ParetoInput in;
   in.title = "threads";
