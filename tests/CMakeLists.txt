@@ -1,13 +1,13 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# The tests mirror the source folders: tests/sim, tests/analysis, tests/io and tests/run make the
+# The tests mirror the source folders: tests/sim, tests/analysis, tests/io, tests/run and tests/app make the
 # fast unit binary (label "unit"); tests/render and tests/server have their own binaries (label
 # "unit"); the long validations against closed forms (tests/physics, label "physics") are a
 # separate binary so that `ctest -L unit` stays quick.
 file(GLOB_RECURSE UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/run/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/app/*.cpp)
 file(GLOB PHYSICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/physics/*.cpp)
 
 add_executable(hopper_unit_tests ${UNIT_TESTS})
