@@ -83,7 +83,8 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   RunStatus st;
   st.state = RunState::Running;
   const auto t0 = clock::now();
-  const std::int64_t steps_at_start = sim.step_count();
+  // Particles advanced, step by step (the count falls as the hopper drains).
+  double particle_steps = 0;
   const auto publish = [&] {
     st.stage = runner.stage_name();
     st.stage_index = static_cast<int>(runner.stage_index());
@@ -94,10 +95,7 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
     st.particles = static_cast<std::int64_t>(sim.particles().size());
     st.discharged = sim.discharged();
     st.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
-    if (st.wall_seconds > 0) {
-      st.particle_steps_per_s = static_cast<double>(sim.step_count() - steps_at_start) *
-                                static_cast<double>(sim.particles().size()) / st.wall_seconds;
-    }
+    if (st.wall_seconds > 0) st.particle_steps_per_s = particle_steps / st.wall_seconds;
     for (const auto& out : outputs.list) out->status(st);
     write_status(opt.out_dir, st);
     if (opt.on_status) opt.on_status(st);
@@ -153,7 +151,9 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
         wait_while_paused();
         continue;  // checks stop again
       }
+      const std::size_t stepped = sim.particles().size();
       runner.step();
+      particle_steps += static_cast<double>(stepped);
       look(false);
       if (std::chrono::duration<double>(clock::now() - last_status).count() >=
           opt.status_period) {
