@@ -19,7 +19,7 @@
 
 #include "analysis/contact_checks.hpp"
 #include "analysis/discharge.hpp"
-#include "analysis/field_probes.hpp"
+#include "analysis/probe_points.hpp"
 #include "app/cli.hpp"
 #include "run/replay.hpp"
 #include "run/run.hpp"

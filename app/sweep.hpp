@@ -53,7 +53,7 @@
 //                         (analysis/contact_checks.hpp)
 //   contact_time          the same impact with c_n = 0, from touching to apart [sqrt(d/g)]
 //   <q>_<probe>           (averaging keys varied) q = vz (u_z) or trT (T_rr + T_thth + T_zz) at
-//                         the probe points of analysis/field_probes.hpp (axis12: r = 0,
+//                         the probe points of analysis/probe_points.hpp (axis12: r = 0,
 //                         z = 12 d in the paper's hopper, scaled by D/20; orifice: r = 0,
 //                         z = 2 D/20; wall12: r = R - 1.5, z = 12 D/20; corner: r = R - 1.5,
 //                         z = 1.5), the mean over the frames

@@ -1,4 +1,4 @@
-#include "analysis/field_probes.hpp"
+#include "analysis/probe_points.hpp"
 
 #include <algorithm>
 #include <cmath>
