@@ -50,6 +50,20 @@ Grid make_grid(const std::vector<Vec3>& x, const std::vector<std::uint32_t>& kep
 
 }  // namespace
 
+void build_transpose(NeighborList& list, std::size_t n) {
+  list.in_start.assign(n + 1, 0);
+  for (std::uint32_t jj : list.j) ++list.in_start[jj + 1];
+  for (std::size_t q = 0; q < n; ++q) list.in_start[q + 1] += list.in_start[q];
+  list.in_entry.resize(list.j.size());
+  std::vector<std::uint32_t>& fill = list.scratch.fill;
+  fill.assign(list.in_start.begin(), list.in_start.end() - 1);
+  list.in_pos.resize(list.j.size());
+  for (std::uint32_t e = 0; e < list.j.size(); ++e) {
+    list.in_pos[e] = fill[list.j[e]]++;
+    list.in_entry[list.in_pos[e]] = e;
+  }
+}
+
 RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double removal_z,
                                     int threads) {
   RebuildResult result;
@@ -193,17 +207,7 @@ RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double rem
   }
 
   // (5) the transpose.
-  list.in_start.assign(n + 1, 0);
-  for (std::uint32_t jj : list.j) ++list.in_start[jj + 1];
-  for (std::size_t q = 0; q < n; ++q) list.in_start[q + 1] += list.in_start[q];
-  list.in_entry.resize(list.j.size());
-  std::vector<std::uint32_t>& fill = list.scratch.fill;
-  fill.assign(list.in_start.begin(), list.in_start.end() - 1);
-  list.in_pos.resize(list.j.size());
-  for (std::uint32_t e = 0; e < list.j.size(); ++e) {
-    list.in_pos[e] = fill[list.j[e]]++;
-    list.in_entry[list.in_pos[e]] = e;
-  }
+  build_transpose(list, n);
 
   list.x_ref.resize(n);
 #pragma omp parallel for num_threads(threads) schedule(static)

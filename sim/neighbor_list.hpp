@@ -64,6 +64,9 @@ struct RebuildResult {
   std::int64_t removed = 0;          // particles dropped below removal_z
 };
 
+// The transpose (in_start, in_entry, in_pos) of list.j for n particles, as a rebuild makes it.
+void build_transpose(NeighborList& list, std::size_t n);
+
 // Rebuilds `list` for `p`, reordering `p` (the caller permutes its own per-particle arrays with
 // the returned order). threads: OpenMP threads for the pair search.
 RebuildResult rebuild_neighbor_list(Particles& p, NeighborList& list, double removal_z,

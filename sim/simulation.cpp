@@ -6,6 +6,8 @@
 #include <cstring>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 #include <omp.h>
@@ -52,14 +54,7 @@ Simulation::Simulation(const Scene& scene, int threads)
       dt_(scene.time_step),
       removal_z_(scene.removal_z),
       threads_(std::max(1, threads)) {
-  gravity_on_ = scene.effects.gravity && g_.squaredNorm() > 0;
-  if (scene.effects.walls) {
-    for (const WallDef& def : scene.walls) {
-      walls_.push_back(make_wall(def));
-      wall_params_.push_back(make_contact_params(scene.material, def.friction));
-      wall_fx_.push_back(effects_for(scene.effects, scene.material, def.friction));
-    }
-  }
+  set_up_walls(scene);
   const std::vector<ParticleInit> init = initial_particles(scene);
   for (std::size_t k = 0; k < init.size(); ++k) {
     const ParticleInit& q = init[k];
@@ -100,6 +95,113 @@ Simulation::Simulation(const Scene& scene, int threads)
   energy_tolerance_ = mass * std::max(1.0, g_.norm());
   energy_floor_ = energies().total();
   next_energy_check_ = 1;
+}
+
+void Simulation::set_up_walls(const Scene& scene) {
+  gravity_on_ = scene.effects.gravity && g_.squaredNorm() > 0;
+  if (scene.effects.walls) {
+    for (const WallDef& def : scene.walls) {
+      walls_.push_back(make_wall(def));
+      wall_params_.push_back(make_contact_params(scene.material, def.friction));
+      wall_fx_.push_back(effects_for(scene.effects, scene.material, def.friction));
+    }
+  }
+}
+
+Simulation::Simulation(const Scene& scene, const SimulationState& s, int threads)
+    : material_(scene.material),
+      pair_params_(make_contact_params(scene.material, scene.material.friction)),
+      pair_fx_(effects_for(scene.effects, scene.material, scene.material.friction)),
+      g_(to_vec(scene.gravity)),
+      dt_(scene.time_step),
+      removal_z_(scene.removal_z),
+      threads_(std::max(1, threads)) {
+  set_up_walls(scene);
+  const std::size_t n = s.id.size(), nw = walls_.size();
+  const auto sized = [&](std::size_t got, std::size_t want, const char* what) {
+    if (got != want) {
+      throw std::invalid_argument(std::string("simulation state: ") + what + " has " +
+                                  std::to_string(got) + " entries, expected " +
+                                  std::to_string(want));
+    }
+  };
+  for (const auto* a : {&s.x, &s.v, &s.w, &s.f, &s.t, &s.x_ref}) sized(a->size(), n, "a particle array");
+  sized(s.radius.size(), n, "radius");
+  sized(s.start.size(), n + 1, "the list's row starts");
+  sized(s.history.size(), s.j.size(), "the list's histories");
+  sized(s.touching.size(), s.j.size(), "the list's touching flags");
+  sized(s.wall_history.size(), n * nw, "the wall histories");
+  sized(s.wall_force.size(), n * nw, "the wall forces");
+  sized(s.wall_touching.size(), n * nw, "the wall touching flags");
+  sized(s.wall_near.size(), nw, "the wall candidate lists");
+  if (!s.start.empty() && s.start.back() != s.j.size()) sized(s.start.back(), s.j.size(), "the list");
+  for (std::size_t k = 0; k < n; ++k) {
+    p_.add(s.id[k], s.x[k], s.v[k], s.w[k], s.radius[k], scene.material.density);
+    p_.f[k] = s.f[k];
+    p_.t[k] = s.t[k];
+  }
+  time_ = s.time;
+  steps_ = s.steps;
+  discharged_ = s.discharged;
+  orifice_open_ = s.orifice_open;
+  opened_at_ = s.opened_at;
+  need_rebuild_ = s.need_rebuild;
+  r_min_ = s.r_min;
+  r_max_ = s.r_max;
+  energy_floor_ = s.energy_floor;
+  energy_tolerance_ = s.energy_tolerance;
+  removed_energy_ = s.removed_energy;
+  next_energy_check_ = s.next_energy_check;
+  list_.skin = s.skin;
+  list_.builds = s.builds;
+  list_.start = s.start;
+  list_.j = s.j;
+  list_.history = s.history;
+  list_.touching = s.touching;
+  list_.x_ref = s.x_ref;
+  // The last evaluation's slots are rewritten (or zeroed, for a contact that ends) before the
+  // next gather reads them; a slot that is not touching is zero.
+  list_.slot.assign(list_.j.size(), NeighborList::Slot{Vec3::Zero(), Vec3::Zero()});
+  build_transpose(list_, n);
+  wall_hist_ = s.wall_history;
+  wall_force_ = s.wall_force;
+  wall_touch_ = s.wall_touching;
+  wall_near_ = s.wall_near;
+}
+
+SimulationState Simulation::state() const {
+  SimulationState s;
+  s.time = time_;
+  s.steps = steps_;
+  s.discharged = discharged_;
+  s.orifice_open = orifice_open_;
+  s.opened_at = opened_at_;
+  s.need_rebuild = need_rebuild_;
+  s.r_min = r_min_;
+  s.r_max = r_max_;
+  s.energy_floor = energy_floor_;
+  s.energy_tolerance = energy_tolerance_;
+  s.removed_energy = removed_energy_;
+  s.next_energy_check = next_energy_check_;
+  s.id = p_.id;
+  s.x = p_.x;
+  s.v = p_.v;
+  s.w = p_.w;
+  s.f = p_.f;
+  s.t = p_.t;
+  s.radius = p_.radius;
+  s.skin = list_.skin;
+  s.builds = list_.builds;
+  s.start = list_.start;
+  s.j = list_.j;
+  s.history = list_.history;
+  s.touching = list_.touching;
+  s.x_ref = list_.x_ref;
+  s.wall_history = wall_hist_;
+  s.wall_force = wall_force_;
+  s.wall_touching = wall_touch_;
+  s.wall_near = wall_near_;
+  return s;
 }
 
 void Simulation::open_orifice() {

@@ -28,6 +28,7 @@
 #include "sim/particles.hpp"
 #include "scene/failure.hpp"
 #include "scene/scene.hpp"
+#include "sim/simulation_state.hpp"
 #include "sim/snapshot.hpp"
 #include "sim/walls/wall.hpp"
 
@@ -53,6 +54,11 @@ class Simulation {
  public:
   // Takes the particles from the scene's source (a fill is inserted here, from `seed`).
   explicit Simulation(const Scene& scene, int threads = 1);
+  // Continues `state` (from state() of a simulation of the same scene): the next step is the
+  // one that simulation would have taken, to the bit. The scene's particle source is not read.
+  Simulation(const Scene& scene, const SimulationState& state, int threads);
+  // What a checkpoint stores (sim/simulation_state.hpp).
+  SimulationState state() const;
 
   void step();
   void run_steps(std::int64_t n) {
@@ -105,6 +111,7 @@ class Simulation {
   void evaluate_forces() { compute_forces(); }
 
  private:
+  void set_up_walls(const Scene& scene);  // the walls, their parameters and effects
   void rebuild();
   void compute_forces();
   void check_health();
