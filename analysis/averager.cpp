@@ -86,6 +86,8 @@ Averager::Averager(AveragerOptions options)
       tolerance_(opt_.match_tolerance > 0 ? opt_.match_tolerance : plan_.interval() / 2) {
   if (opt_.queue_capacity < 1) opt_.queue_capacity = 1;
   status_.frames_requested = static_cast<int>(plan_.frames());
+  next_frame_ = std::min(opt_.first_frame, plan_.frames());
+  status_.frames_written = static_cast<int>(next_frame_);
   thread_ = std::thread([this] { run(); });
 }
 

@@ -123,6 +123,9 @@ struct AveragerOptions {
   // OpenMP threads compute_frame uses in the averager thread (0: the OpenMP default). A run
   // gives it its own thread count: the averager works in bursts between the simulation's steps.
   int threads = 0;
+  // Frames before this one are already written (a resumed run): they are neither computed nor
+  // given samples, and status counts them as written.
+  std::size_t first_frame = 0;
 };
 
 // The averager thread failed (compute_frame or on_frame threw). what() says why.

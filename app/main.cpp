@@ -1,6 +1,7 @@
 // hopper: the command line (SPEC.md "Command line").
 #include <csignal>
 #include <cstdlib>
+#include <functional>
 #include <unistd.h>
 #include <cstdio>
 #include <filesystem>
@@ -32,6 +33,7 @@ const char* const kSpinCount = "10000";
 const char* kUsage =
     "usage:\n"
     "  hopper run SCENE.json [--out DIR] [--set KEY.PATH=VALUE]... [--threads K]\n"
+    "  hopper resume RUN_DIR [--threads K]\n"
     "  hopper validate SCENE.json [--set KEY.PATH=VALUE]...\n"
     "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects] [--averaging]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
@@ -41,7 +43,8 @@ const char* kUsage =
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
     "               [--max-runs N] [--max-particles N] [--max-body BYTES] [--threads K]\n"
     "               [--scenes DIR] [--web DIR] [--http-threads N] [--start PRESET]\n"
-    "exit codes: 0 done, 2 invalid scene or usage, 3 numerical failure\n";
+    "exit codes: 0 done, 1 stopped or an input/output failure, 2 invalid scene or usage,\n"
+    "  3 numerical failure\n";
 
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop.store(true); }
@@ -80,12 +83,10 @@ int cmd_validate(const hopper::Args& a) {
   return 0;
 }
 
-int cmd_run(const hopper::Args& a) {
-  if (a.positional.size() != 1) throw hopper::UsageError("run takes one SCENE.json");
-  const hopper::LoadedScene s = hopper::load_scene_file(a.positional[0], a.sets);
-  hopper::RunOptions opt;
-  opt.out_dir = a.get("out", (std::filesystem::path("runs") / s.scene.name).string());
-  opt.threads = static_cast<int>(a.get_int("threads", 0));
+// A run in this process, its progress on stderr, until it ends or SIGINT/SIGTERM stops it (a
+// stopped run keeps a checkpoint: `hopper resume` continues it). The exit code by SPEC.md.
+int run_with_progress(const char* command, hopper::RunOptions opt,
+                      const std::function<hopper::RunStatus(const hopper::RunOptions&)>& run) {
   opt.stop = &g_stop;
   hopper::ProgressReporter progress;
   bool packing_shown = false, waiting_shown = false;
@@ -108,19 +109,23 @@ int cmd_run(const hopper::Args& a) {
   };
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  const hopper::RunStatus st = hopper::run_scene(s, opt);
+  const hopper::RunStatus st = run(opt);
   progress.finish();
   if (st.state == hopper::RunState::Failed) {
-    std::cerr << "hopper run: " << st.error << "\n";
+    std::cerr << "hopper " << command << ": " << st.error << "\n";
     return hopper::exit_code(st.failure.value_or(hopper::FailureKind::InputOutput));
   }
-  std::cerr << "hopper run: " << st.state << " at t=" << st.time << ", " << st.particles
-            << " particles, " << st.discharged << " discharged; output in " << opt.out_dir
-            << "\n";
+  std::cerr << "hopper " << command << ": " << st.state << " at t=" << st.time << ", "
+            << st.particles << " particles, " << st.discharged << " discharged; output in "
+            << opt.out_dir << "\n";
+  if (st.state == hopper::RunState::Stopped) {
+    std::cerr << "hopper " << command << ": continue it with: hopper resume " << opt.out_dir
+              << "\n";
+  }
   if (st.extra.contains("averaging")) {
     const auto& av = st.extra["averaging"];
-    std::cerr << "hopper run: fields.h5: " << av.value("frames_written", 0) << " of "
-              << av.value("frames_requested", 0) << " frames";
+    std::cerr << "hopper " << command << ": fields.h5: " << av.value("frames_written", 0)
+              << " of " << av.value("frames_requested", 0) << " frames";
     if (av.value("wait_seconds", 0.0) > 0) {
       std::cerr << " (the simulation waited " << av.value("wait_seconds", 0.0)
                 << " s for the averaging)";
@@ -128,6 +133,28 @@ int cmd_run(const hopper::Args& a) {
     std::cerr << "\n";
   }
   return st.state == hopper::RunState::Finished ? 0 : 1;
+}
+
+int cmd_run(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("run takes one SCENE.json");
+  const hopper::LoadedScene s = hopper::load_scene_file(a.positional[0], a.sets);
+  hopper::RunOptions opt;
+  opt.out_dir = a.get("out", (std::filesystem::path("runs") / s.scene.name).string());
+  opt.threads = static_cast<int>(a.get_int("threads", 0));
+  return run_with_progress("run", opt, [&](const hopper::RunOptions& o) {
+    return hopper::run_scene(s, o);
+  });
+}
+
+// Continues a run that ended early from its checkpoint, to the result of the run never
+// interrupted.
+int cmd_resume(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("resume takes one RUN_DIR");
+  if (!a.sets.empty()) throw hopper::UsageError("resume continues the run as it was: no --set");
+  hopper::RunOptions opt;
+  opt.out_dir = a.positional[0];
+  opt.threads = static_cast<int>(a.get_int("threads", 0));
+  return run_with_progress("resume", opt, hopper::resume_run);
 }
 
 // Replays the averaging of a finished run over its stored snapshots into DIR/fields.h5.
@@ -278,6 +305,7 @@ int main(int argc, char** argv) {
          "http-threads", "vary", "reference"},
         {"effects", "averaging", "help"});
     if (a.command == "run") return cmd_run(a);
+    if (a.command == "resume") return cmd_resume(a);
     if (a.command == "validate") return cmd_validate(a);
     if (a.command == "bench") return cmd_bench(a);
     if (a.command == "average") return cmd_average(a);

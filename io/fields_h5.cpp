@@ -188,6 +188,19 @@ FieldsWriter::FieldsWriter(std::string path, const std::vector<double>& r,
   if (ec) fail(path_, "cannot create the file: " + ec.message());
 }
 
+FieldsWriter FieldsWriter::reopen(std::string path, int keep) {
+  const FieldsGrid grid = read_fields_grid(path);
+  h5::truncate_records(path, "frames", keep, [&](const H5::H5File& file, const std::string& key) {
+    return complete(file, key, grid.z.size(), grid.r.size());
+  });
+  FieldsWriter w;
+  w.path_ = std::move(path);
+  w.nr_ = grid.r.size();
+  w.nz_ = grid.z.size();
+  w.count_ = keep;
+  return w;
+}
+
 void FieldsWriter::append(const FieldFrame& f, const FrameAttributes& at) {
   h5::quiet();
   const std::string key = h5::key_of(count_);

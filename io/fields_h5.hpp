@@ -53,6 +53,9 @@ class FieldsWriter {
   // std::runtime_error naming the file.
   FieldsWriter(std::string path, const std::vector<double>& r, const std::vector<double>& z,
                const FieldsFileAttributes& attributes);
+  // Continues an existing file after its first `keep` frames, the others removed (a resumed
+  // run). Throws std::runtime_error naming the file when it has fewer.
+  static FieldsWriter reopen(std::string path, int keep);
   // Appends one frame as the next /frames/NNNNNN; opens and closes the file. The frame's grid
   // must be the file's; every array present must have its full size (nz*nr, nz*nr*3, nz*nr*9).
   void append(const FieldFrame& frame, const FrameAttributes& attributes);
@@ -60,8 +63,9 @@ class FieldsWriter {
   const std::string& path() const { return path_; }
 
  private:
+  FieldsWriter() = default;
   std::string path_;
-  std::size_t nr_, nz_;
+  std::size_t nr_ = 0, nz_ = 0;
   int count_ = 0;
 };
 

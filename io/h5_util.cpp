@@ -101,6 +101,33 @@ void create_compact_group(const H5::H5File& file, const std::string& path, const
   H5Gclose(g);
 }
 
+void truncate_records(const std::string& path, const std::string& where, int keep,
+                      const std::function<bool(const H5::H5File&, const std::string&)>& is_complete) {
+  H5::H5File file = open_file(path, H5F_ACC_RDWR);
+  try {
+    if (!file.nameExists(where)) fail(path, "no /" + where + " group");
+    H5::Group g = file.openGroup(where);
+    const Keys keys = keys_checking_last(g, path, "/" + where, [&](const std::string& key) {
+      return is_complete(file, key);
+    });
+    if (static_cast<int>(keys.complete.size()) < keep) {
+      fail(path, "holds " + std::to_string(keys.complete.size()) + " complete records in /" +
+                     where + ", fewer than the " + std::to_string(keep) +
+                     " the checkpoint was taken after");
+    }
+    for (std::size_t k = static_cast<std::size_t>(keep); k < keys.complete.size(); ++k) {
+      g.unlink(keys.complete[k]);
+    }
+    if (!keys.incomplete.empty()) g.unlink(keys.incomplete);
+    g.close();
+    file.flush(H5F_SCOPE_GLOBAL);
+    file.close();
+  } catch (const H5::Exception& e) {
+    fail(path, "cannot cut /" + where + " back to " + std::to_string(keep) + " records: " +
+                   describe(e));
+  }
+}
+
 std::string key_of(int index) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "%06d", index);

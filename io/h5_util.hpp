@@ -60,6 +60,13 @@ struct Keys {
 Keys keys_checking_last(const H5::Group& g, const std::string& path, const std::string& where,
                         const std::function<bool(const std::string&)>& is_complete);
 
+// Keeps the first `keep` records of the group at `where` ("snapshots") of the file at `path`, in
+// order of writing, and unlinks the rest (a resumed run's files, cut back to its checkpoint; a
+// partly written last record goes too). Throws std::runtime_error naming the file when it holds
+// fewer than `keep` complete records.
+void truncate_records(const std::string& path, const std::string& where, int keep,
+                      const std::function<bool(const H5::H5File&, const std::string&)>& is_complete);
+
 // Whether a key names a direct child (no '/', not "." or "..").
 bool valid_key(const std::string& key);
 

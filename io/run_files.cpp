@@ -230,6 +230,26 @@ SeriesWriter::SeriesWriter(const std::string& path) : path_(path) {
     close();
     fail(path_, "cannot write the header: " + why);
   }
+  bytes_ = static_cast<std::int64_t>(std::strlen(kSeriesHeader)) + 1;
+}
+
+SeriesWriter SeriesWriter::reopen(const std::string& path, std::int64_t bytes, std::int64_t rows) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) fail(path, "cannot continue: " + ec.message());
+  if (static_cast<std::int64_t>(size) < bytes) {
+    fail(path, "holds " + std::to_string(size) + " bytes, fewer than the " + std::to_string(bytes) +
+                   " the checkpoint was taken after");
+  }
+  std::filesystem::resize_file(path, static_cast<std::uintmax_t>(bytes), ec);
+  if (ec) fail(path, "cannot cut back to the checkpoint: " + ec.message());
+  SeriesWriter w;
+  w.path_ = path;
+  w.file_ = std::fopen(path.c_str(), "ab");
+  if (w.file_ == nullptr) fail(path, "cannot open to continue: " + errno_text());
+  w.rows_ = rows;
+  w.bytes_ = bytes;
+  return w;
 }
 
 SeriesWriter::~SeriesWriter() { close(); }
@@ -237,7 +257,8 @@ SeriesWriter::~SeriesWriter() { close(); }
 SeriesWriter::SeriesWriter(SeriesWriter&& other) noexcept
     : path_(std::move(other.path_)),
       file_(std::exchange(other.file_, nullptr)),
-      rows_(other.rows_) {}
+      rows_(other.rows_),
+      bytes_(other.bytes_) {}
 
 SeriesWriter& SeriesWriter::operator=(SeriesWriter&& other) noexcept {
   if (this != &other) {
@@ -245,6 +266,7 @@ SeriesWriter& SeriesWriter::operator=(SeriesWriter&& other) noexcept {
     path_ = std::move(other.path_);
     file_ = std::exchange(other.file_, nullptr);
     rows_ = other.rows_;
+    bytes_ = other.bytes_;
   }
   return *this;
 }
@@ -290,6 +312,7 @@ void SeriesWriter::append(const SeriesRow& r) {
     fail(path_, "cannot write row " + std::to_string(rows_ + 1) + ": " + errno_text());
   }
   ++rows_;
+  bytes_ += static_cast<std::int64_t>(line.size());
 }
 
 std::vector<SeriesRow> read_series(const std::string& path) {

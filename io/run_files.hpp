@@ -103,6 +103,11 @@ class SeriesWriter {
  public:
   // Throws std::runtime_error naming the file.
   explicit SeriesWriter(const std::string& path);
+  // Continues an existing file cut back to its first `bytes` bytes, which hold the header and
+  // `rows` rows (a resumed run). Throws std::runtime_error naming the file when it is shorter.
+  static SeriesWriter reopen(const std::string& path, std::int64_t bytes, std::int64_t rows);
+  // Bytes written so far (the header and every row).
+  std::int64_t bytes() const { return bytes_; }
   ~SeriesWriter();
   SeriesWriter(const SeriesWriter&) = delete;
   SeriesWriter& operator=(const SeriesWriter&) = delete;
@@ -117,9 +122,11 @@ class SeriesWriter {
   const std::string& path() const { return path_; }
 
  private:
+  SeriesWriter() = default;
   std::string path_;
   std::FILE* file_ = nullptr;
   std::int64_t rows_ = 0;
+  std::int64_t bytes_ = 0;
 };
 
 // Reads series.csv back: every complete row (a last line without its newline, left by a killed

@@ -357,7 +357,8 @@ constexpr std::string_view kListEntryKeys[] = {"position", "diameter", "velocity
 constexpr std::string_view kStageKeys[] = {"name", "open_orifice", "duration", "until",
                                            "max_duration", "min_duration"};
 constexpr std::string_view kUntilKeys[] = {"kinetic_energy_below"};
-constexpr std::string_view kOutputKeys[] = {"snapshot_interval", "contacts", "series_interval"};
+constexpr std::string_view kOutputKeys[] = {"snapshot_interval", "contacts", "series_interval",
+                                            "checkpoint_interval"};
 constexpr std::string_view kAveragingKeys[] = {
     "kernel", "spatial_width", "temporal_width",     "sample_interval", "grid", "azimuthal_samples",
     "times",  "fields",        "symmetric_two_point"};
@@ -761,6 +762,9 @@ OutputDef read_output(Reader r) {
   o.snapshot_interval = r.number("snapshot_interval", o.snapshot_interval, kNonNegative);
   o.contacts = r.boolean("contacts", o.contacts);
   o.series_interval = r.number("series_interval", o.series_interval, kPositive);
+  o.checkpoint_interval = r.number(
+      "checkpoint_interval", o.snapshot_interval > 0 ? o.snapshot_interval : o.checkpoint_interval,
+      kPositive);
   return o;
 }
 

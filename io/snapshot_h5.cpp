@@ -41,9 +41,9 @@
 #include <utility>
 
 #include "io/h5_util.hpp"
+#include "io/snapshot_group.hpp"
 
 namespace hopper {
-namespace {
 
 using h5::describe;
 using h5::error_stack;
@@ -56,6 +56,8 @@ using h5::write_attribute;
 static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double),
               "Eigen::Vector3d must be three packed doubles: arrays of it are written directly");
 
+namespace {
+
 constexpr hsize_t kChunkThreshold = 4096;  // rows; at most this many: contiguous, uncompressed
 constexpr hsize_t kChunkRows = 65536;      // most rows per chunk (512 KiB of int64)
 // Whether double datasets are compressed too (see "Format choices" above for the numbers).
@@ -63,9 +65,10 @@ constexpr bool kCompressFloats = false;
 // Links that /snapshots's object header is sized for at creation (40 bytes each).
 constexpr unsigned kPreallocatedSnapshots = 4096;
 
+}  // namespace
+
 // ---- writing -------------------------------------------------------------------------------
 
-// `rows` x `cols` values at `data` (cols 1: a 1-d dataset of `rows`).
 void write_dataset(H5::Group& g, const char* name, const H5::PredType& file_type,
                    const H5::PredType& mem_type, const void* data, hsize_t rows, hsize_t cols) {
   const int rank = cols == 1 ? 1 : 2;
@@ -90,6 +93,8 @@ void write_vectors(H5::Group& g, const char* name, const std::vector<Eigen::Vect
   write_dataset(g, name, H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE, v.data(), v.size(),
                 3);
 }
+
+namespace {
 
 void write_contacts(H5::Group& parent, const std::vector<ContactRecord>& contacts) {
   H5::Group g = parent.createGroup("contacts");
@@ -117,20 +122,14 @@ void write_contacts(H5::Group& parent, const std::vector<ContactRecord>& contact
   column("point", &ContactRecord::point);
 }
 
+}  // namespace
+
 // ---- reading -------------------------------------------------------------------------------
 
-// Where a read is: for messages.
-struct Place {
-  const std::string& path;
-  std::string object;  // "/snapshots/000003"
-};
-
-// Reads a `rows` x `cols` dataset (cols 1: 1-d) into `out`, resized to `rows`. `rows` < 0: any.
-// T is a scalar for cols 1 and Eigen::Vector3d for cols 3.
 template <class T>
 void read_dataset(const H5::Group& g, const Place& at, const char* name,
                   const H5::PredType& mem_type, hsize_t cols, std::vector<T>& out,
-                  long long rows = -1) {
+                  long long rows) {
   const std::string where = at.object + "/" + name;
   if (!g.nameExists(name)) fail(at.path, "missing dataset " + where);
   H5::DataSet ds = g.openDataSet(name);
@@ -149,6 +148,20 @@ void read_dataset(const H5::Group& g, const Place& at, const char* name,
   out.resize(dims[0]);
   if (dims[0] > 0) ds.read(out.data(), mem_type);
 }
+template void read_dataset(const H5::Group&, const Place&, const char*, const H5::PredType&,
+                           hsize_t, std::vector<double>&, long long);
+template void read_dataset(const H5::Group&, const Place&, const char*, const H5::PredType&,
+                           hsize_t, std::vector<std::int64_t>&, long long);
+template void read_dataset(const H5::Group&, const Place&, const char*, const H5::PredType&,
+                           hsize_t, std::vector<int>&, long long);
+template void read_dataset(const H5::Group&, const Place&, const char*, const H5::PredType&,
+                           hsize_t, std::vector<std::uint32_t>&, long long);
+template void read_dataset(const H5::Group&, const Place&, const char*, const H5::PredType&,
+                           hsize_t, std::vector<std::uint8_t>&, long long);
+template void read_dataset(const H5::Group&, const Place&, const char*, const H5::PredType&,
+                           hsize_t, std::vector<Eigen::Vector3d>&, long long);
+
+namespace {
 
 double read_double_attribute(const H5::Group& g, const Place& at, const char* name) {
   return h5::read_double_attribute(g, at.path, at.object, name);
@@ -210,10 +223,9 @@ std::string no_snapshot_message(const std::string& key, const Keys& keys) {
   return msg + " (has " + keys.complete.front() + ".." + keys.complete.back() + ")";
 }
 
-Snapshot read_snapshot_from(const H5::H5File& file, const std::string& path,
-                            const std::string& key) {
-  const Place at{path, "/snapshots/" + key};
-  H5::Group g = file.openGroup(at.object);
+}  // namespace
+
+Snapshot read_snapshot_group(const H5::Group& g, const Place& at) {
   Snapshot s;
   s.time = read_double_attribute(g, at, "time");
   s.discharge_time = read_double_attribute(g, at, "discharge_time");
@@ -226,7 +238,7 @@ Snapshot read_snapshot_from(const H5::H5File& file, const std::string& path,
   read_dataset(g, at, "angular_velocity", H5::PredType::NATIVE_DOUBLE, 3, s.angular_velocity, n);
   if (!g.nameExists("contacts")) return s;
 
-  const Place cat{path, at.object + "/contacts"};
+  const Place cat{at.path, at.object + "/contacts"};
   H5::Group c = g.openGroup("contacts");
   s.has_contacts = true;
   std::vector<std::int64_t> ids;
@@ -257,7 +269,31 @@ Snapshot read_snapshot_from(const H5::H5File& file, const std::string& path,
   return s;
 }
 
+namespace {
+
+Snapshot read_snapshot_from(const H5::H5File& file, const std::string& path,
+                            const std::string& key) {
+  const Place at{path, "/snapshots/" + key};
+  return read_snapshot_group(file.openGroup(at.object), at);
+}
+
 }  // namespace
+
+void write_snapshot_group(H5::Group& parent, const std::string& name, const Snapshot& s) {
+  const std::size_t n = s.id.size();
+  H5::Group g = parent.createGroup(name);
+  write_attribute(g, "time", H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE, &s.time);
+  write_attribute(g, "discharge_time", H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE,
+                  &s.discharge_time);
+  write_attribute(g, "step", H5::PredType::STD_I64LE, H5::PredType::NATIVE_INT64, &s.step);
+  write_dataset(g, "id", H5::PredType::STD_I64LE, H5::PredType::NATIVE_INT64, s.id.data(), n, 1);
+  write_dataset(g, "radius", H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE,
+                s.radius.data(), n, 1);
+  write_vectors(g, "position", s.position);
+  write_vectors(g, "velocity", s.velocity);
+  write_vectors(g, "angular_velocity", s.angular_velocity);
+  if (s.has_contacts) write_contacts(g, s.contacts);
+}
 
 SnapshotWriter::SnapshotWriter(std::string path) : path_(std::move(path)) {
   h5::quiet();
@@ -269,6 +305,17 @@ SnapshotWriter::SnapshotWriter(std::string path) : path_(std::move(path)) {
   } catch (const H5::Exception& e) {
     fail(path_, "cannot create the file: " + describe(e));
   }
+}
+
+SnapshotWriter SnapshotWriter::reopen(std::string path, int keep) {
+  h5::quiet();
+  h5::truncate_records(path, "snapshots", keep, [&](const H5::H5File& file, const std::string& key) {
+    return complete(file, key);
+  });
+  SnapshotWriter w;
+  w.path_ = std::move(path);
+  w.count_ = keep;
+  return w;
 }
 
 void SnapshotWriter::append(const Snapshot& s) {
@@ -285,19 +332,8 @@ void SnapshotWriter::append(const Snapshot& s) {
   const std::string key = key_of(count_);
   H5::H5File file = open_file(path_, H5F_ACC_RDWR);
   try {
-    H5::Group g = file.createGroup("/snapshots/" + key);
-    write_attribute(g, "time", H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE, &s.time);
-    write_attribute(g, "discharge_time", H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE,
-                    &s.discharge_time);
-    write_attribute(g, "step", H5::PredType::STD_I64LE, H5::PredType::NATIVE_INT64, &s.step);
-    write_dataset(g, "id", H5::PredType::STD_I64LE, H5::PredType::NATIVE_INT64, s.id.data(), n, 1);
-    write_dataset(g, "radius", H5::PredType::IEEE_F64LE, H5::PredType::NATIVE_DOUBLE,
-                  s.radius.data(), n, 1);
-    write_vectors(g, "position", s.position);
-    write_vectors(g, "velocity", s.velocity);
-    write_vectors(g, "angular_velocity", s.angular_velocity);
-    if (s.has_contacts) write_contacts(g, s.contacts);
-    g.close();
+    H5::Group snapshots = file.openGroup("snapshots");
+    write_snapshot_group(snapshots, key, s);
     // Until here the new metadata may sit in HDF5's cache; after this every byte of the
     // snapshot has been handed to the OS, which keeps it if this process is killed.
     file.flush(H5F_SCOPE_GLOBAL);

@@ -28,12 +28,16 @@ class SnapshotWriter {
  public:
   // Creates (truncates) the file.
   explicit SnapshotWriter(std::string path);
+  // Continues an existing file after its first `keep` snapshots, the others removed (a resumed
+  // run). Throws std::runtime_error naming the file when it has fewer.
+  static SnapshotWriter reopen(std::string path, int keep);
   // Appends one snapshot as the next /snapshots/NNNNNN group; opens and closes the file.
   void append(const Snapshot& s);
   int count() const { return count_; }
   const std::string& path() const { return path_; }
 
  private:
+  SnapshotWriter() = default;
   std::string path_;
   int count_ = 0;
 };

@@ -10,8 +10,10 @@
 #include <thread>
 #include <vector>
 
+#include "io/checkpoint_h5.hpp"
 #include "io/snapshot_h5.hpp"
 #include "run/outputs/averaging_output.hpp"
+#include "run/outputs/checkpoint_output.hpp"
 #include "run/outputs/packing_output.hpp"
 #include "run/outputs/render_output.hpp"
 #include "run/outputs/series_output.hpp"
@@ -26,17 +28,23 @@ int default_threads() { return std::max(1, omp_get_num_procs()); }
 
 namespace {
 
+namespace fs = std::filesystem;
 using clock = std::chrono::steady_clock;
 
-// The run's writers and threads, in the order they see each step (run/outputs/output.hpp).
+std::string checkpoint_path(const std::string& dir) {
+  return (fs::path(dir) / "checkpoint.h5").string();
+}
+
+// The run's writers and threads, in the order they see each step (run/outputs/output.hpp);
+// the checkpoint last, so that it is taken after the step's other outputs.
 struct RunOutputs {
   std::optional<SnapshotWriter> snapshots;  // snapshots.h5, shared by snapshots and images
   std::unique_ptr<RenderQueue> renders;     // the render thread
   std::vector<std::unique_ptr<Output>> list;
 };
 
-RunOutputs make_outputs(const Scene& scene, const RunOptions& opt, int threads) {
-  namespace fs = std::filesystem;
+RunOutputs make_outputs(const Scene& scene, const RunOptions& opt, int threads,
+                        const Checkpoint* from) {
   const fs::path dir(opt.out_dir);
   RunOutputs o;
   const RenderSettings render = render_settings(scene);
@@ -44,47 +52,65 @@ RunOutputs make_outputs(const Scene& scene, const RunOptions& opt, int threads) 
   // Made for the images' snapshots too, even without regular snapshots, so that the service
   // finds what they were drawn from.
   if (scene.output.snapshot_interval > 0 || o.renders) {
-    o.snapshots.emplace((dir / "snapshots.h5").string());
+    const std::string path = (dir / "snapshots.h5").string();
+    if (from) {
+      o.snapshots.emplace(
+          SnapshotWriter::reopen(path, static_cast<int>(from->integer("snapshots.count"))));
+    } else {
+      o.snapshots.emplace(path);
+    }
   }
   if (scene.hopper) {
-    o.list.push_back(std::make_unique<PackingOutput>(*scene.hopper, scene.material.density));
+    o.list.push_back(
+        std::make_unique<PackingOutput>(*scene.hopper, scene.material.density, from));
   }
-  o.list.push_back(std::make_unique<SeriesOutput>((dir / "series.csv").string(), scene.output));
+  o.list.push_back(
+      std::make_unique<SeriesOutput>((dir / "series.csv").string(), scene.output, from));
   if (scene.output.snapshot_interval > 0) {
-    o.list.push_back(std::make_unique<SnapshotOutput>(*o.snapshots, scene.output));
+    o.list.push_back(std::make_unique<SnapshotOutput>(*o.snapshots, scene.output, from));
   }
-  if (o.renders) o.list.push_back(std::make_unique<RenderOutput>(*o.snapshots, *o.renders));
+  if (o.renders) {
+    o.list.push_back(
+        std::make_unique<RenderOutput>(opt.out_dir, *o.snapshots, *o.renders, from));
+  }
   if (!scene.averaging.times.empty()) {
     AveragerOptions ao;
     ao.queue_capacity = opt.averaging_queue;
     ao.before_sample = opt.averaging_hook;
     ao.stop = opt.stop;
     ao.threads = threads;
-    o.list.push_back(std::make_unique<AveragingOutput>(opt.out_dir, scene, std::move(ao),
-                                                       o.renders.get(), opt.status_period));
+    o.list.push_back(std::make_unique<AveragingOutput>(
+        opt.out_dir, scene, std::move(ao), o.renders.get(), opt.status_period, from));
   }
   return o;
 }
 
-}  // namespace
-
-RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
-  namespace fs = std::filesystem;
+// The run, from its start or continued from a checkpoint.
+RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkpoint* from) {
   const Scene& scene = loaded.scene;
-  fs::create_directories(opt.out_dir);
-  write_json_file((fs::path(opt.out_dir) / "scene.json").string(), loaded.resolved);
-
   const int threads = opt.threads > 0 ? opt.threads : default_threads();
-  Simulation sim(scene, threads);
-  StageRunner runner(sim, scene.stages);
-  RunOutputs outputs = make_outputs(scene, opt, threads);
+  Simulation sim = from ? Simulation(scene, from->sim, threads) : Simulation(scene, threads);
+  StageRunner runner =
+      from ? StageRunner(sim, scene.stages,
+                         StageRunnerState{from->integer("stages.index"),
+                                          from->number("stages.start"),
+                                          from->integer("stages.start_step"),
+                                          from->integer("stages.next_check_step")})
+           : StageRunner(sim, scene.stages);
+  RunOutputs outputs = make_outputs(scene, opt, threads, from);
   const bool discharge_later = opens_later(scene);
 
   RunStatus st;
   st.state = RunState::Running;
   const auto t0 = clock::now();
-  // Particles advanced, step by step (the count falls as the hopper drains).
-  double particle_steps = 0;
+  // Wall time and particles advanced (step by step: the count falls as the hopper drains),
+  // counting the processes a resumed run ran in before.
+  const double earlier_wall = from ? from->number("run.wall_seconds") : 0.0;
+  double particle_steps = from ? from->number("run.particle_steps") : 0.0;
+  const std::int64_t resumes = from ? from->integer("run.resumes") + 1 : 0;
+  const auto wall = [&] {
+    return earlier_wall + std::chrono::duration<double>(clock::now() - t0).count();
+  };
   const auto publish = [&] {
     st.stage = runner.stage_name();
     st.stage_index = static_cast<int>(runner.stage_index());
@@ -94,12 +120,34 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
     st.progress = st.state == RunState::Finished ? 1.0 : runner.progress();
     st.particles = static_cast<std::int64_t>(sim.particles().size());
     st.discharged = sim.discharged();
-    st.wall_seconds = std::chrono::duration<double>(clock::now() - t0).count();
+    st.wall_seconds = wall();
     if (st.wall_seconds > 0) st.particle_steps_per_s = particle_steps / st.wall_seconds;
+    if (resumes > 0) st.extra["resumed"] = resumes;
     for (const auto& out : outputs.list) out->status(st);
     write_status(opt.out_dir, st);
     if (opt.on_status) opt.on_status(st);
   };
+  // What a checkpoint holds: the simulation, the stages, the run's counters, every output's.
+  const std::string scene_text = loaded.resolved.dump();
+  const auto collect = [&] {
+    Checkpoint c;
+    c.scene = scene_text;
+    c.sim = sim.state();
+    const StageRunnerState r = runner.state();
+    c.integers["stages.index"] = r.index;
+    c.numbers["stages.start"] = r.stage_start;
+    c.integers["stages.start_step"] = r.stage_start_step;
+    c.integers["stages.next_check_step"] = r.next_check_step;
+    c.numbers["run.wall_seconds"] = wall();
+    c.numbers["run.particle_steps"] = particle_steps;
+    c.integers["run.resumes"] = resumes;
+    c.integers["snapshots.count"] = outputs.snapshots ? outputs.snapshots->count() : 0;
+    for (const auto& out : outputs.list) out->save(c);
+    return c;
+  };
+  outputs.list.push_back(std::make_unique<CheckpointOutput>(
+      checkpoint_path(opt.out_dir), scene.output.checkpoint_interval, collect, from));
+
   // Every output looks at the step: the start, or the step just taken.
   std::size_t last_stage = runner.stage_index();
   const auto look = [&](bool start) {
@@ -139,7 +187,8 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   };
 
   try {
-    look(true);
+    // A resumed run's outputs have seen the checkpoint's step already.
+    if (!from) look(true);
     publish();
     auto last_status = clock::now();
     while (!runner.done()) {
@@ -164,13 +213,13 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   } catch (const Failure& e) {
     fail(e);
   }
-  // In the reverse order of the list: the averager computes the windows still open (unless the
-  // run was stopped) and hands their frames to the render thread, which then draws what is
-  // still queued; the packing is measured if no stage opened the orifice.
+  // In the reverse order of the list: the checkpoint of a stopped run; the averager computes
+  // the windows still open (unless the run was stopped) and hands their frames to the render
+  // thread, which then draws what is still queued; the packing is measured if no stage opened
+  // the orifice.
   for (auto it = outputs.list.rbegin(); it != outputs.list.rend(); ++it) {
-    const auto& out = *it;
     try {
-      out->finish(st.state == RunState::Stopped, publish);
+      (*it)->finish(st.state == RunState::Stopped, publish);
     } catch (const Failure& e) {
       fail(e);
     }
@@ -180,6 +229,31 @@ RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
   }
   publish();
   return st;
+}
+
+}  // namespace
+
+RunStatus run_scene(const LoadedScene& loaded, const RunOptions& opt) {
+  fs::create_directories(opt.out_dir);
+  write_json_file((fs::path(opt.out_dir) / "scene.json").string(), loaded.resolved);
+  return execute(loaded, opt, nullptr);
+}
+
+RunStatus resume_run(const RunOptions& opt) {
+  const std::string& dir = opt.out_dir;
+  if (!fs::is_directory(dir)) throw IoError(dir + ": no such run directory");
+  ParseOptions settings_only;  // the particles come from the checkpoint
+  settings_only.read_particle_files = false;
+  const fs::path scene_path = fs::path(dir) / "scene.json";
+  if (!fs::exists(scene_path)) throw IoError(dir + ": not a run directory (no scene.json)");
+  LoadedScene loaded = parse_scene(read_json_file(scene_path.string()), dir, settings_only);
+  const Checkpoint c = read_checkpoint(checkpoint_path(dir));
+  if (nlohmann::json::parse(c.scene) != loaded.resolved) {
+    throw Failure(FailureKind::InvalidInput,
+                  scene_path.string() + " is not the scene the checkpoint was taken of (it was "
+                  "changed since): resume continues the run as it was started");
+  }
+  return execute(loaded, opt, &c);
 }
 
 }  // namespace hopper

@@ -40,6 +40,14 @@ struct RunOptions {
 // that cannot be set up, before anything is written but scene.json.
 RunStatus run_scene(const LoadedScene& scene, const RunOptions& options);
 
+// `hopper resume`: continues the run in options.out_dir from its checkpoint.h5 (stopped,
+// killed, interrupted by a service stop or a power cut), to the same result to the bit as the
+// run never interrupted: series.csv, snapshots.h5 and fields.h5 are cut back to the checkpoint
+// and continued, images and VTK files not yet drawn then are drawn. Any thread count. Throws
+// IoError (no checkpoint, unreadable files) or a Failure of kind invalid input (scene.json
+// changed since) before anything is changed.
+RunStatus resume_run(const RunOptions& options);
+
 int default_threads();
 
 }  // namespace hopper

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace hopper {
 
@@ -19,6 +21,17 @@ Trigger Trigger::at(std::vector<double> times, Clock clock, Missed missed) {
   t.times_ = std::move(times);
   t.missed_ = missed;
   return t;
+}
+
+void Trigger::set_position(std::int64_t p) {
+  if (p < 0 || (!periodic() && static_cast<std::size_t>(p) > times_.size())) {
+    throw std::invalid_argument("trigger position " + std::to_string(p) + " out of range");
+  }
+  if (periodic()) {
+    next_index_ = p;
+  } else {
+    next_time_ = static_cast<std::size_t>(p);
+  }
 }
 
 std::optional<double> Trigger::next() const {

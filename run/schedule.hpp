@@ -49,6 +49,12 @@ class Trigger {
   bool due(const StepClock& c);
   // The next time still to come, if any (for periodic triggers always one).
   std::optional<double> next() const;
+  // How far it has got (for checkpoints): the index of the next time; set it back on a trigger
+  // made the same way.
+  std::int64_t position() const {
+    return periodic() ? next_index_ : static_cast<std::int64_t>(next_time_);
+  }
+  void set_position(std::int64_t p);
 
  private:
   Clock clock_ = Clock::Simulation;

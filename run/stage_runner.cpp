@@ -2,12 +2,30 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace hopper {
 
 StageRunner::StageRunner(Simulation& sim, std::vector<StageDef> stages)
     : sim_(sim), stages_(std::move(stages)) {
   if (!done()) begin_stage();
+}
+
+StageRunner::StageRunner(Simulation& sim, std::vector<StageDef> stages, const StageRunnerState& s)
+    : sim_(sim), stages_(std::move(stages)) {
+  if (s.index < 0 || static_cast<std::size_t>(s.index) > stages_.size()) {
+    throw std::invalid_argument("stage runner state: stage " + std::to_string(s.index) +
+                                " of " + std::to_string(stages_.size()));
+  }
+  index_ = static_cast<std::size_t>(s.index);
+  stage_start_ = s.stage_start;
+  stage_start_step_ = s.stage_start_step;
+  next_check_step_ = s.next_check_step;
+}
+
+StageRunnerState StageRunner::state() const {
+  return {static_cast<std::int64_t>(index_), stage_start_, stage_start_step_, next_check_step_};
 }
 
 const std::string& StageRunner::stage_name() const {

@@ -13,9 +13,21 @@
 
 namespace hopper {
 
+// Where a StageRunner is (for checkpoints): the stage, and when it and its checks began.
+struct StageRunnerState {
+  std::int64_t index = 0;
+  double stage_start = 0;  // [sqrt(d/g)]
+  std::int64_t stage_start_step = 0;
+  std::int64_t next_check_step = 0;
+};
+
 class StageRunner {
  public:
   StageRunner(Simulation& sim, std::vector<StageDef> stages);
+  // Continues from `state` (a checkpoint of a runner of the same stages): nothing is begun
+  // again, so an orifice is not opened twice.
+  StageRunner(Simulation& sim, std::vector<StageDef> stages, const StageRunnerState& state);
+  StageRunnerState state() const;
 
   bool done() const { return index_ >= stages_.size(); }
   // Advances one time step (and the stage bookkeeping). Does nothing when done.
@@ -41,7 +53,6 @@ class StageRunner {
   std::size_t index_ = 0;
   double stage_start_ = 0;
   std::int64_t stage_start_step_ = 0;
-  double done_time_ = 0;  // planned time of the finished stages
   std::int64_t next_check_step_ = 0;
 };
 

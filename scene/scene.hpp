@@ -129,6 +129,9 @@ struct OutputDef {
   double snapshot_interval = 1.0;  // [sqrt(d/g)]; 0 = no snapshots
   bool contacts = false;           // store contact lists with snapshots
   double series_interval = 0.1;    // rows of series.csv [sqrt(d/g)]
+  // Between the checkpoints a run keeps to be resumed exactly (checkpoint.h5) [sqrt(d/g)]; by
+  // default the snapshot interval, or 10 when no snapshots are stored.
+  double checkpoint_interval = 10.0;
 
   bool operator==(const OutputDef&) const = default;
 };

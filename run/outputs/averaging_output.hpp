@@ -6,6 +6,7 @@
 // current ("averaging.waiting"); a sample is never dropped.
 #pragma once
 
+#include <deque>
 #include <memory>
 #include <string>
 
@@ -15,7 +16,8 @@
 
 namespace hopper {
 
-// An Averager writing DIR/fields.h5 (created here, before the first sample) with `settings`
+// An Averager writing DIR/fields.h5 (created here, before the first sample; or, with
+// base.first_frame > 0, continued after its first frames, the rest removed) with `settings`
 // (their times are the frames'); base.on_frame, if set, is called after each frame is written.
 // Shared by runs and replays (run/replay.hpp).
 std::unique_ptr<Averager> make_fields_averager(const std::string& dir,
@@ -26,16 +28,25 @@ class AveragingOutput : public Output {
  public:
   // renders: the run's render thread, which draws the field kinds of the frames at its times
   // (nullptr: none). status_period: how often status.json is refreshed while waiting.
+  // from: a checkpoint to continue from (fields.h5 cut back to its frames, its samples handed to
+  // the averager again), or nullptr.
   AveragingOutput(const std::string& dir, const Scene& scene, AveragerOptions base,
-                  RenderQueue* renders, double status_period);
+                  RenderQueue* renders, double status_period, const Checkpoint* from);
   void step(StepContext& ctx) override;
   void finish(bool stopped, const std::function<void()>& publish) override;
   void status(RunStatus& st) const override;
+  // The frames written, and the samples handed over that a frame not yet written still needs
+  // (held here as long as that is so: the averager's own copies are the same objects).
+  void save(Checkpoint& c) const override;
 
  private:
+  void push(std::shared_ptr<const Snapshot> sample, const std::function<void()>& publish);
+  void forget_unneeded() const;
+
   std::unique_ptr<Averager> averager_;
   Trigger samples_;
   double status_period_;
+  mutable std::deque<std::shared_ptr<const Snapshot>> pending_;  // ascending discharge time
 };
 
 }  // namespace hopper

@@ -10,6 +10,7 @@
 #include <functional>
 #include <memory>
 
+#include "io/checkpoint_h5.hpp"
 #include "io/run_files.hpp"
 #include "run/schedule.hpp"
 #include "run/stage_runner.hpp"
@@ -61,6 +62,10 @@ class Output {
   virtual void finish(bool /*stopped*/, const std::function<void()>& /*publish*/) {}
   // Its part of the status (status.json), when the run's status is refreshed.
   virtual void status(RunStatus& /*st*/) const {}
+  // Its part of a checkpoint (io/checkpoint_h5.hpp), under keys of its own ("series.rows"): what
+  // it needs to continue where it is. A resumed run's outputs are made from the checkpoint
+  // (each constructor takes it) and continue from there.
+  virtual void save(Checkpoint& /*c*/) const {}
 };
 
 }  // namespace hopper

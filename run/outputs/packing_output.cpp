@@ -2,8 +2,32 @@
 
 namespace hopper {
 
-PackingOutput::PackingOutput(const HopperDef& hopper, double density)
-    : radius_(hopper.diameter / 2.0), density_(density) {}
+PackingOutput::PackingOutput(const HopperDef& hopper, double density, const Checkpoint* from)
+    : radius_(hopper.diameter / 2.0), density_(density) {
+  if (from && from->integer("packing.measured") != 0) {
+    PackingReport r;
+    r.particles = from->integer("packing.particles");
+    r.top = from->number("packing.top");
+    r.packing_fraction = from->number("packing.packing_fraction");
+    r.bulk_density = from->number("packing.bulk_density");
+    r.bed_height = from->number("packing.bed_height");
+    r.particle_volume = from->number("packing.particle_volume");
+    report_ = r;
+    time_ = from->number("packing.time");
+  }
+}
+
+void PackingOutput::save(Checkpoint& c) const {
+  c.integers["packing.measured"] = report_ ? 1 : 0;
+  if (!report_) return;
+  c.integers["packing.particles"] = report_->particles;
+  c.numbers["packing.top"] = report_->top;
+  c.numbers["packing.packing_fraction"] = report_->packing_fraction;
+  c.numbers["packing.bulk_density"] = report_->bulk_density;
+  c.numbers["packing.bed_height"] = report_->bed_height;
+  c.numbers["packing.particle_volume"] = report_->particle_volume;
+  c.numbers["packing.time"] = time_;
+}
 
 void PackingOutput::measure(const Simulation& sim) {
   if (report_) return;

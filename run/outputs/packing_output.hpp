@@ -13,10 +13,12 @@ namespace hopper {
 
 class PackingOutput : public Output {
  public:
-  PackingOutput(const HopperDef& hopper, double density);
+  // from: a checkpoint to continue from (with the report if it was made), or nullptr.
+  PackingOutput(const HopperDef& hopper, double density, const Checkpoint* from);
   void step(StepContext& ctx) override;
   void finish(bool stopped, const std::function<void()>& publish) override;
   void status(RunStatus& st) const override;
+  void save(Checkpoint& c) const override;
 
  private:
   void measure(const Simulation& sim);  // once

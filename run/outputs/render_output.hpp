@@ -5,6 +5,8 @@
 // (run/outputs/averaging_output.hpp).
 #pragma once
 
+#include <string>
+
 #include "io/snapshot_h5.hpp"
 #include "run/outputs/output.hpp"
 #include "run/render_queue.hpp"
@@ -13,10 +15,15 @@ namespace hopper {
 
 class RenderOutput : public Output {
  public:
-  RenderOutput(SnapshotWriter& store, RenderQueue& queue);
+  // from: a checkpoint to continue from, or nullptr. A resumed run first draws what the render
+  // thread had not drawn when the checkpoint was taken (from the stored snapshot and frame of
+  // each time passed: the same input, the same pixels).
+  RenderOutput(const std::string& run_dir, SnapshotWriter& store, RenderQueue& queue,
+               const Checkpoint* from);
   void step(StepContext& ctx) override;
   void finish(bool stopped, const std::function<void()>& publish) override;
   void status(RunStatus& st) const override;
+  void save(Checkpoint& c) const override;
 
  private:
   SnapshotWriter& store_;

@@ -22,11 +22,26 @@ SeriesRow series_row(const Simulation& sim, const StageRunner& runner) {
 
 }  // namespace
 
-SeriesOutput::SeriesOutput(const std::string& path, const OutputDef& output)
-    : writer_(path), every_(Trigger::every(output.series_interval, Clock::Simulation)) {
+SeriesOutput::SeriesOutput(const std::string& path, const OutputDef& output,
+                           const Checkpoint* from)
+    : writer_(from ? SeriesWriter::reopen(path, from->integer("series.bytes"),
+                                          from->integer("series.rows"))
+                   : SeriesWriter(path)),
+      every_(Trigger::every(output.series_interval, Clock::Simulation)) {
   if (output.snapshot_interval > 0) {
     at_snapshots_ = Trigger::every(output.snapshot_interval, Clock::Simulation);
   }
+  if (from) {
+    every_.set_position(from->integer("series.every"));
+    at_snapshots_.set_position(from->integer("series.at_snapshots"));
+  }
+}
+
+void SeriesOutput::save(Checkpoint& c) const {
+  c.integers["series.bytes"] = writer_.bytes();
+  c.integers["series.rows"] = writer_.rows();
+  c.integers["series.every"] = every_.position();
+  c.integers["series.at_snapshots"] = at_snapshots_.position();
 }
 
 void SeriesOutput::step(StepContext& ctx) {

@@ -13,8 +13,10 @@ namespace hopper {
 
 class SeriesOutput : public Output {
  public:
-  SeriesOutput(const std::string& path, const OutputDef& output);
+  // from: a checkpoint to continue from (the file is cut back to its rows), or nullptr.
+  SeriesOutput(const std::string& path, const OutputDef& output, const Checkpoint* from);
   void step(StepContext& ctx) override;
+  void save(Checkpoint& c) const override;
 
  private:
   SeriesWriter writer_;

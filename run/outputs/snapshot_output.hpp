@@ -11,8 +11,10 @@ namespace hopper {
 class SnapshotOutput : public Output {
  public:
   // `store` is the run's snapshots.h5, shared with the render output.
-  SnapshotOutput(SnapshotWriter& store, const OutputDef& output);
+  // from: a checkpoint to continue from, or nullptr.
+  SnapshotOutput(SnapshotWriter& store, const OutputDef& output, const Checkpoint* from);
   void step(StepContext& ctx) override;
+  void save(Checkpoint& c) const override;
 
  private:
   SnapshotWriter& store_;

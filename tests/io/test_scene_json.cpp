@@ -122,7 +122,8 @@ TEST(SceneJson, ResolvedHoldsEveryKeyWithItsDefault) {
   EXPECT_EQ(r["material"]["normal_model"], "hertz");
   EXPECT_EQ(r["hopper"].size(), 4u);
   EXPECT_EQ(r["particles"]["fill"].size(), 5u);
-  EXPECT_EQ(r["output"].size(), 3u);
+  EXPECT_EQ(r["output"].size(), 4u);  // with checkpoint_interval
+  EXPECT_DOUBLE_EQ(r["output"]["checkpoint_interval"].get<double>(), 1);  // = snapshot_interval
   EXPECT_EQ(r["stages"][0]["name"], "stage0");
   EXPECT_EQ(r["stages"][0]["open_orifice"], false);
   EXPECT_EQ(r["averaging"]["kernel"], "sb");
