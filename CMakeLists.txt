@@ -21,7 +21,12 @@ find_package(Threads REQUIRED)
 set(HOPPER_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror)
 # sqrt without errno: no branch to the library call after every square root in the contact
 # law (results are the same; NaN is still caught by the blow-up checks).
-set(HOPPER_OPT -fno-math-errno)
+# No contraction of a * b + c into a fused multiply-add: whether GCC contracts depends on the
+# instructions the target has (-march=native or not) and on how a template was inlined in the
+# translation unit that instantiated it, so results would differ between machines, between
+# the portable and the native build, and even between two programs linking the same library
+# (the test binary's copy of an inline contact-law instantiation against hopper's).
+set(HOPPER_OPT -fno-math-errno -ffp-contract=off)
 if(CMAKE_BUILD_TYPE STREQUAL "Release" AND HOPPER_NATIVE)
   list(APPEND HOPPER_OPT -march=native)
 endif()

@@ -6,8 +6,11 @@
 #include <H5Cpp.h>
 
 #include <cerrno>
+#include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <thread>
 
 #include "io/h5_util.hpp"
 #include "io/snapshot_group.hpp"
@@ -199,6 +202,17 @@ void sync_path(const std::string& path, bool directory) {
   if (rc != 0) fail(path, std::string("cannot flush to the disk: ") + std::strerror(err));
 }
 
+// Test hook: HOPPER_TEST_CHECKPOINT_PAUSE_MS makes the writer wait that long half way through
+// each checkpoint (the simulation state written, the rest not), so that a test can kill the
+// process in the middle of a checkpoint write.
+void test_pause() {
+  static const long ms = [] {
+    const char* v = std::getenv("HOPPER_TEST_CHECKPOINT_PAUSE_MS");
+    return v ? std::strtol(v, nullptr, 10) : 0L;
+  }();
+  if (ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(ms));
+}
+
 }  // namespace
 
 std::int64_t Checkpoint::integer(const std::string& key) const {
@@ -222,6 +236,8 @@ void write_checkpoint(const std::string& path, const Checkpoint& c) {
     h5::write_int_attribute(file, "format", kFormat);
     h5::write_string_attribute(file, "scene", c.scene);
     write_sim(file, c.sim);
+    file.flush(H5F_SCOPE_GLOBAL);
+    test_pause();
     H5::Group ints = file.createGroup("integers");
     for (const auto& [key, value] : c.integers) h5::write_int_attribute(ints, key.c_str(), value);
     H5::Group nums = file.createGroup("numbers");
