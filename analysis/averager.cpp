@@ -16,6 +16,7 @@ using clock_type = std::chrono::steady_clock;
 
 // Grid times closer than this (relative to their size, at least 1) are one.
 bool same_time(double a, double b) {
+  if (!std::isfinite(a) || !std::isfinite(b)) return a == b;
   return std::abs(a - b) <= 1e-9 * std::max(1.0, std::max(std::abs(a), std::abs(b)));
 }
 
@@ -34,27 +35,170 @@ constexpr auto kPoll = std::chrono::milliseconds(50);
 
 // ---- SamplePlan ---------------------------------------------------------------------------
 
-SamplePlan::SamplePlan(std::vector<double> times, const AveragingSettings& s)
-    : times_(std::move(times)), interval_(s.sample_interval), half_width_(support_of(s)) {
+namespace {
+
+// Whether b is later than a by more than the tolerance of same_time.
+bool later(double b, double a) { return b > a && !same_time(a, b); }
+
+}  // namespace
+
+SamplePlan::SamplePlan(std::vector<double> times, const AveragingSettings& s, double every,
+                       double until)
+    : interval_(s.sample_interval),
+      half_width_(support_of(s)),
+      listed_(std::move(times)),
+      every_(every),
+      until_(until) {
   if (!(interval_ > 0) || !std::isfinite(interval_)) {
     throw std::invalid_argument("averaging.sample_interval must be > 0");
   }
-  for (double t : times_) {
+  for (double t : listed_) {
     if (!std::isfinite(t) || t < 0) {
       throw std::invalid_argument("averaging.times must be >= 0, got " + std::to_string(t));
     }
   }
-  std::sort(times_.begin(), times_.end());
-  times_.erase(std::unique(times_.begin(), times_.end(), same_time), times_.end());
-  half_count_ = static_cast<int>(std::floor(half_width_ / interval_ + 1e-9));
-  for (std::size_t f = 0; f < times_.size(); ++f) {
-    for (int k = -half_count_; k <= half_count_; ++k) {
-      const double t = grid_time(f, k);
-      if (t >= 0 || same_time(t, 0)) targets_.push_back(std::max(t, 0.0));
-    }
+  if (!std::isfinite(every_) || every_ < 0) {
+    throw std::invalid_argument("averaging.every must be > 0, got " + std::to_string(every_));
   }
-  std::sort(targets_.begin(), targets_.end());
-  targets_.erase(std::unique(targets_.begin(), targets_.end(), same_time), targets_.end());
+  if (std::isnan(until_)) throw std::invalid_argument("SamplePlan: until is NaN");
+  std::sort(listed_.begin(), listed_.end());
+  listed_.erase(std::unique(listed_.begin(), listed_.end(), same_time), listed_.end());
+  half_count_ = static_cast<int>(std::floor(half_width_ / interval_ + 1e-9));
+}
+
+SamplePlan::SamplePlan(const AveragingSettings& s, double until)
+    : SamplePlan(s.times, s, s.every, until) {}
+
+std::optional<SamplePlan::Frame> SamplePlan::generate() {
+  std::optional<double> listed;
+  if (next_listed_ < listed_.size()) listed = listed_[next_listed_];
+  std::optional<double> periodic;
+  if (every_ > 0) {
+    const double t = static_cast<double>(next_every_) * every_;
+    if (!later(t, until_)) periodic = t;
+  }
+  if (!listed && !periodic) return std::nullopt;
+  Frame f;
+  if (listed && periodic && same_time(*listed, *periodic)) {
+    f = {*listed, true};  // one frame, at the listed time
+    ++next_listed_;
+    ++next_every_;
+  } else if (listed && (!periodic || *listed < *periodic)) {
+    f = {*listed, true};
+    ++next_listed_;
+  } else {
+    f = {*periodic, false};
+    ++next_every_;
+  }
+  return f;
+}
+
+const SamplePlan::Frame* SamplePlan::frame(std::size_t f) {
+  if (f < base_) throw std::logic_error("SamplePlan: frame asked for after its release");
+  while (base_ + cache_.size() <= f) {
+    std::optional<Frame> next = generate();
+    if (!next) return nullptr;
+    cache_.push_back(*next);
+  }
+  return &cache_[f - base_];
+}
+
+void SamplePlan::release_before(std::size_t f) {
+  while (base_ < f) {
+    if (cache_.empty()) {
+      // Not generated yet: generate and drop, so that the generator is past it too.
+      if (!generate()) {
+        base_ = f;
+        return;
+      }
+    } else {
+      cache_.pop_front();
+    }
+    ++base_;
+  }
+}
+
+void SamplePlan::end_every_at(double until) {
+  if (!(until < until_)) return;
+  until_ = until;
+  // Generated already: frames of `every` alone past it go (listed ones stay, in order).
+  std::deque<Frame> kept;
+  for (const Frame& f : cache_) {
+    if (f.listed || !later(f.time, until_)) kept.push_back(f);
+  }
+  cache_ = std::move(kept);
+}
+
+std::optional<double> SamplePlan::next_target(double after) {
+  const double dt = interval_;
+  // Frames whose last grid time is not later than `after` are done.
+  while (const Frame* f = frame(base_)) {
+    if (later(f->time + half_count_ * dt, after)) break;
+    release_before(base_ + 1);
+  }
+  std::optional<double> best;
+  for (std::size_t f = base_;; ++f) {
+    const Frame* fr = frame(f);
+    if (fr == nullptr) break;
+    const double T = fr->time;
+    // Later frames start later still.
+    if (best && T - half_count_ * dt > *best) break;
+    // The first k whose grid time is later than `after` and >= 0.
+    int k = -half_count_;
+    if (later(after, T - half_count_ * dt) || same_time(after, T - half_count_ * dt)) {
+      k = static_cast<int>(std::floor((after - T) / dt)) - 1;
+      k = std::max(k, -half_count_);
+      while (k <= half_count_ && !later(T + k * dt, after)) ++k;
+    }
+    while (k <= half_count_ && T + k * dt < 0 && !same_time(T + k * dt, 0)) ++k;
+    if (k > half_count_) continue;
+    const double t = std::max(T + k * dt, 0.0);
+    if (!best || t < *best) best = t;
+  }
+  return best;
+}
+
+std::size_t SamplePlan::frames() const {
+  if (!bounded()) throw std::logic_error("SamplePlan: an unbounded plan has no frame count");
+  std::size_t n = listed_.size();
+  if (!(every_ > 0) || until_ < 0) return n;
+  // The multiples 0 .. N of every up to until, less those coinciding with a listed time. (More
+  // than 1e15 frames: reported as the most a size_t holds.)
+  const double quotient = std::floor(until_ / every_);
+  if (!(quotient < 1e15)) return std::numeric_limits<std::size_t>::max();
+  auto last = static_cast<std::int64_t>(quotient);
+  while (!later(static_cast<double>(last + 1) * every_, until_)) ++last;
+  while (last >= 0 && later(static_cast<double>(last) * every_, until_)) --last;
+  if (last < 0) return n;
+  n += static_cast<std::size_t>(last + 1);
+  for (double t : listed_) {
+    const double m = std::round(t / every_);
+    if (m >= 0 && m <= static_cast<double>(last) && same_time(t, m * every_)) --n;
+  }
+  return n;
+}
+
+std::vector<double> SamplePlan::frame_times() const {
+  if (!bounded()) throw std::logic_error("SamplePlan: an unbounded plan has no list of frames");
+  SamplePlan copy = *this;
+  std::vector<double> out;
+  for (std::size_t f = base_;; ++f) {
+    const Frame* fr = copy.frame(f);
+    if (fr == nullptr) break;
+    out.push_back(fr->time);
+    copy.release_before(f + 1);
+  }
+  return out;
+}
+
+std::vector<double> SamplePlan::targets() const {
+  if (!bounded()) throw std::logic_error("SamplePlan: an unbounded plan has no list of targets");
+  SamplePlan copy = *this;
+  std::vector<double> out;
+  for (std::optional<double> t = copy.next_target(-INFINITY); t; t = copy.next_target(*t)) {
+    out.push_back(*t);
+  }
+  return out;
 }
 
 // ---- Replays ------------------------------------------------------------------------------
@@ -64,7 +208,9 @@ std::vector<std::size_t> select_stored_samples(const SamplePlan& plan,
   std::vector<std::size_t> picked;
   const double tol = plan.interval() / 2;
   std::size_t k = 0;
-  for (double target : plan.targets()) {
+  SamplePlan grid = plan;  // walked through once, one sample time at a time
+  for (std::optional<double> t = grid.next_target(-INFINITY); t; t = grid.next_target(*t)) {
+    const double target = *t;
     // The first snapshot not before target - tol, then the nearest from there.
     while (k < times.size() && times[k] < target - tol) ++k;
     std::size_t best = times.size();
@@ -82,11 +228,17 @@ std::vector<std::size_t> select_stored_samples(const SamplePlan& plan,
 
 Averager::Averager(AveragerOptions options)
     : opt_(std::move(options)),
-      plan_(opt_.times, opt_.settings),
+      plan_(opt_.times, opt_.settings, opt_.every, opt_.until),
       tolerance_(opt_.match_tolerance > 0 ? opt_.match_tolerance : plan_.interval() / 2) {
   if (opt_.queue_capacity < 1) opt_.queue_capacity = 1;
-  status_.frames_requested = static_cast<int>(plan_.frames());
-  next_frame_ = std::min(opt_.first_frame, plan_.frames());
+  // Unbounded (every without until): the listed times only, until finish knows the end.
+  SamplePlan listed(opt_.times, opt_.settings);
+  const std::size_t requested = plan_.bounded() ? plan_.frames() : listed.frames();
+  status_.frames_requested =
+      static_cast<int>(std::min<std::size_t>(requested, std::numeric_limits<int>::max()));
+  // Frames before first_frame are written already (a resumed run).
+  next_frame_ = opt_.first_frame;
+  if (next_frame_ > 0) plan_.release_before(next_frame_);
   status_.frames_written = static_cast<int>(next_frame_);
   thread_ = std::thread([this] { run(); });
 }
@@ -145,10 +297,12 @@ bool Averager::push(std::shared_ptr<const Snapshot> sample, const std::function<
   return true;
 }
 
-void Averager::finish(const std::function<void()>& on_wait, double period) {
+void Averager::finish(const std::function<void()>& on_wait, double period,
+                      std::optional<double> end) {
   {
     std::lock_guard lk(m_);
     closed_ = true;
+    end_ = end;
   }
   items_.notify_one();
   auto next_report =
@@ -211,12 +365,24 @@ void Averager::run() {
       if (opt_.before_sample) opt_.before_sample(*s);
       take(std::move(s));
     }
-    // Closed: the windows still open, cut by the end of the run.
-    for (; next_frame_ < plan_.frames(); ++next_frame_) {
+    // Closed: the windows still open, cut by the end of the run; frames of `every` alone only up
+    // to the end of the discharge.
+    double end = 0;
+    {
+      std::lock_guard lk(m_);
+      end = end_.value_or(std::isfinite(last_pushed_) ? last_pushed_ : 0.0);
+    }
+    plan_.end_every_at(end + tolerance_);
+    for (; plan_.frame(next_frame_) != nullptr; ++next_frame_) {
       if (std::lock_guard lk(m_); abandon_) break;
       emit(next_frame_);
+      plan_.release_before(next_frame_ + 1);
     }
     held_.clear();
+    {
+      std::lock_guard lk(m_);
+      if (!abandon_) status_.frames_requested = status_.frames_written + status_.frames_skipped;
+    }
   } catch (const std::exception& e) {
     std::lock_guard lk(m_);
     failed_ = true;
@@ -234,12 +400,14 @@ void Averager::run() {
   ended_.notify_all();
 }
 
-bool Averager::needed(double t) const {
+bool Averager::needed(double t) {
   const double dt = plan_.interval();
-  for (std::size_t f = next_frame_; f < plan_.frames(); ++f) {
+  for (std::size_t f = next_frame_;; ++f) {
+    const SamplePlan::Frame* fr = plan_.frame(f);
+    if (fr == nullptr) break;
     if (plan_.first_time(f) - tolerance_ > t) break;  // later windows start later still
     if (plan_.last_time(f) + tolerance_ < t) continue;
-    const double k = std::clamp(std::round((t - plan_.frame_times()[f]) / dt),
+    const double k = std::clamp(std::round((t - fr->time) / dt),
                                 static_cast<double>(-plan_.half_count()),
                                 static_cast<double>(plan_.half_count()));
     if (std::abs(t - plan_.grid_time(f, static_cast<int>(k))) <= tolerance_) return true;
@@ -247,21 +415,31 @@ bool Averager::needed(double t) const {
   return false;
 }
 
+std::optional<double> Averager::nearest_grid_time(double x) {
+  const double dt = plan_.interval();
+  std::optional<double> best;
+  for (std::size_t f = next_frame_;; ++f) {
+    const SamplePlan::Frame* fr = plan_.frame(f);
+    if (fr == nullptr || plan_.first_time(f) - dt > x) break;
+    const double k = std::clamp(std::round((x - fr->time) / dt),
+                                static_cast<double>(-plan_.half_count()),
+                                static_cast<double>(plan_.half_count()));
+    // Grid times before the discharge are not sampled.
+    const double g = std::max(plan_.grid_time(f, static_cast<int>(k)), 0.0);
+    if (!best || std::abs(x - g) < std::abs(x - *best)) best = g;
+  }
+  return best;
+}
+
 void Averager::take(std::shared_ptr<const Snapshot> s) {
   const double t = s->discharge_time;
   if (needed(t)) {
     // One sample per grid time, the nearest: whatever the feed, a window holds at most 2K + 1.
-    const std::vector<double>& g = plan_.targets();
-    const auto nearest_target = [&](double x) {
-      const auto it = std::lower_bound(g.begin(), g.end(), x);
-      if (it == g.end()) return g.size() - 1;
-      if (it == g.begin()) return std::size_t{0};
-      const auto k = static_cast<std::size_t>(it - g.begin());
-      return x - g[k - 1] <= g[k] - x ? k - 1 : k;
-    };
-    const std::size_t k = nearest_target(t);
-    if (!held_.empty() && nearest_target(held_.back()->discharge_time) == k) {
-      if (std::abs(t - g[k]) < std::abs(held_.back()->discharge_time - g[k])) {
+    const std::optional<double> g = nearest_grid_time(t);
+    const std::optional<double> g_back =
+        held_.empty() ? std::nullopt : nearest_grid_time(held_.back()->discharge_time);
+    if (g && g_back && same_time(*g, *g_back)) {
+      if (std::abs(t - *g) < std::abs(held_.back()->discharge_time - *g)) {
         held_.back() = std::move(s);
       }
     } else {
@@ -269,10 +447,11 @@ void Averager::take(std::shared_ptr<const Snapshot> s) {
     }
   }
   // Every window whose last grid time has been reached is complete.
-  while (next_frame_ < plan_.frames() && t >= plan_.last_time(next_frame_) - tolerance_) {
+  while (plan_.frame(next_frame_) != nullptr && t >= plan_.last_time(next_frame_) - tolerance_) {
     emit(next_frame_);
     ++next_frame_;
-    if (next_frame_ < plan_.frames()) {
+    plan_.release_before(next_frame_);
+    if (plan_.frame(next_frame_) != nullptr) {
       const double keep_from = plan_.first_time(next_frame_) - tolerance_;
       while (!held_.empty() && held_.front()->discharge_time < keep_from) held_.pop_front();
     } else {
@@ -281,10 +460,11 @@ void Averager::take(std::shared_ptr<const Snapshot> s) {
   }
   std::lock_guard lk(m_);
   status_.held = held_.size();
+  status_.frames_cached = plan_.cached_frames();
 }
 
 void Averager::emit(std::size_t f) {
-  const double T = plan_.frame_times()[f];
+  const double T = plan_.frame(f)->time;
   // For each grid time the held sample nearest it within the tolerance; a sample standing for
   // two grid times (samples sparser than the grid) counts once.
   std::vector<std::shared_ptr<const Snapshot>> chosen;

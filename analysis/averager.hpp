@@ -10,6 +10,10 @@
 // trigger, run/outputs/averaging_output.hpp), and the replay of a finished run picks the stored
 // snapshot nearest each grid time (select_stored_samples).
 //
+// With averaging.every the frames are also at 0, every, 2 every, ... up to the end of the
+// discharge (SamplePlan: generated as they come, so that the plan holds only the frames of the
+// open windows, and the run needs not know how long its discharge will last).
+//
 // The thread. Samples arrive through a bounded queue (Averager::push blocks while it is full: a
 // sample is never dropped, the simulation waits). The averager keeps only the samples a pending
 // window contains. Windows are completed in order of T: when a sample at or past the last grid
@@ -39,6 +43,7 @@
 #include <exception>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <stdexcept>
 #include <string>
@@ -51,34 +56,79 @@
 
 namespace hopper {
 
-// The sample grids of the requested frames.
+// The frames and their sample grids. The frame times are `times` merged with the multiples of
+// `every` (0, every, 2 every, ...; every = 0: none) up to `until`, ascending, coinciding ones
+// (within 1e-9) once. They are generated as they are asked for, in order, so that an unbounded
+// plan (every > 0, until = infinity: a run whose end is not known in advance) holds only the
+// frames from the oldest one still asked for to the newest one looked at: memory does not grow
+// with the length of the run. Frames are numbered 0, 1, ... in time order; a frame before the
+// last `release_before` may not be asked for again.
+//
+// Not thread-safe (it generates as it is read): each thread keeps its own plan (the averager
+// one, the run's sample trigger another).
 class SamplePlan {
  public:
-  // `times` in any order; sorted and duplicates removed here. Throws std::invalid_argument for a
-  // negative or non-finite time.
-  SamplePlan(std::vector<double> times, const AveragingSettings& s);
+  struct Frame {
+    double time = 0;      // T [sqrt(d/g)]
+    bool listed = false;  // in `times` (a frame of `every` alone is not)
+  };
 
-  const std::vector<double>& frame_times() const { return times_; }
-  std::size_t frames() const { return times_.size(); }
+  // `times` in any order; sorted and duplicates removed here. Throws std::invalid_argument for a
+  // negative or non-finite time, a negative or non-finite every, or a bad sample_interval.
+  SamplePlan(std::vector<double> times, const AveragingSettings& s, double every = 0,
+             double until = INFINITY);
+  // s.times and s.every, up to `until`.
+  SamplePlan(const AveragingSettings& s, double until);
+
   double interval() const { return interval_; }      // dt_s [sqrt(d/g)]
   double half_width() const { return half_width_; }  // h [sqrt(d/g)]
   int half_count() const { return half_count_; }     // K
-  // Grid time k (|k| <= K) of frame f: T_f + k dt_s.
-  double grid_time(std::size_t f, int k) const { return times_[f] + k * interval_; }
-  double first_time(std::size_t f) const { return grid_time(f, -half_count_); }
-  double last_time(std::size_t f) const { return grid_time(f, half_count_); }
-  // Every grid time >= 0 of every frame, ascending, coinciding ones (within 1e-9) once.
-  const std::vector<double>& targets() const { return targets_; }
+  double every() const { return every_; }
+  double until() const { return until_; }
+  // Whether the number of frames is finite (no every, or a finite until).
+  bool bounded() const { return !(every_ > 0) || std::isfinite(until_); }
+  // Lowers `until` (never raises it): frames of `every` alone after it are dropped, also from
+  // those generated already. The frames of `times` stay.
+  void end_every_at(double until);
+
+  // Frame f, generating up to it; nullptr past the last frame. f >= the last release_before.
+  const Frame* frame(std::size_t f);
+  // Frames before f will not be asked for again.
+  void release_before(std::size_t f);
+  std::size_t cached_frames() const { return cache_.size(); }  // held in memory now
+
+  // Grid time k (|k| <= K) of frame f (which must exist): T_f + k dt_s.
+  double grid_time(std::size_t f, int k) { return frame(f)->time + k * interval_; }
+  double first_time(std::size_t f) { return grid_time(f, -half_count_); }
+  double last_time(std::size_t f) { return grid_time(f, half_count_); }
+
+  // The smallest grid time >= 0 of any frame that is later than `after` (by more than 1e-9
+  // relative), if any: the sample times one by one, ascending, coinciding ones once. Releases
+  // the frames whose grid lies wholly at or before `after`: call with non-decreasing `after`.
+  std::optional<double> next_target(double after);
+
+  // For a bounded plan (std::logic_error otherwise), computed on a copy: the number of frames,
+  // their times, and every sample time (next_target from -infinity to the end).
+  std::size_t frames() const;
+  std::vector<double> frame_times() const;
+  std::vector<double> targets() const;
 
  private:
-  std::vector<double> times_;
+  std::optional<Frame> generate();
+
   double interval_, half_width_;
   int half_count_;
-  std::vector<double> targets_;
+  std::vector<double> listed_;  // ascending, unique
+  double every_ = 0, until_ = INFINITY;
+  std::size_t next_listed_ = 0;   // generator: the next entry of listed_
+  std::int64_t next_every_ = 0;   // generator: the next multiple of every_
+  std::deque<Frame> cache_;       // frames base_, base_ + 1, ...
+  std::size_t base_ = 0;
 };
 
 // For a replay over stored snapshots at (non-decreasing) discharge times `times`: the indices of
-// those to feed, ascending: for each grid time the nearest snapshot within dt_s / 2, once.
+// those to feed, ascending: for each grid time the nearest snapshot within dt_s / 2, once. The
+// plan must be bounded when every > 0 (its until the last stored time).
 std::vector<std::size_t> select_stored_samples(const SamplePlan& plan,
                                                const std::vector<double>& times);
 
@@ -93,11 +143,14 @@ struct AveragedFrame {
 
 struct AveragerStatus {
   bool waiting = false;  // the thread handing over samples is waiting for room
+  // The frames asked for: with every, those up to `until` while samples come (none of them
+  // when until is infinite), and those up to the end once finish has handled them all.
   int frames_requested = 0;
   int frames_written = 0;    // on_frame returned
   int frames_skipped = 0;    // windows that got no sample (the run ended before them)
   std::size_t queued = 0;    // handed over, not yet taken by the averager thread
   std::size_t held = 0;      // kept for windows not yet complete
+  std::size_t frames_cached = 0;  // frame times the plan holds (those of the open windows)
   std::int64_t samples = 0;  // handed over in all
   double wait_seconds = 0;   // total time push waited for room [s]
   double busy_seconds = 0;   // wall time spent computing frames [s]
@@ -108,6 +161,11 @@ struct AveragerStatus {
 struct AveragerOptions {
   AveragingSettings settings;
   std::vector<double> times;           // the discharge times of the frames (averaging.times)
+  // Frames also at 0, every, 2 every, ... (averaging.every; 0: none), up to `until` (the longest
+  // the discharge may last, e.g. its stages' max_duration; infinity: not known) and, at the
+  // end, up to the discharge time finish is given [sqrt(d/g)].
+  double every = 0;
+  double until = INFINITY;
   double density = 1.909859317102744;  // particle density rho_p [m/d^3], for masses
   std::size_t queue_capacity = 4;      // samples
   // How far from its grid time a sample may be and still stand for it: half the time step for
@@ -142,7 +200,6 @@ class Averager {
   Averager(const Averager&) = delete;
   Averager& operator=(const Averager&) = delete;
 
-  const SamplePlan& plan() const { return plan_; }
   // Whether any frame needs contacts in its samples (stress, couple stress, spin supply).
   bool needs_contacts() const;
 
@@ -154,10 +211,12 @@ class Averager {
   bool push(std::shared_ptr<const Snapshot> sample, const std::function<void()>& on_wait = {},
             double period = 0.5);
   // No more samples: the averager computes every window still open, as described at the top,
-  // and ends. Waits for it, calling on_wait every `period` seconds meanwhile. Throws
-  // AveragingError when the averager thread has failed. A stop flag set meanwhile abandons the
-  // rest (as stop()).
-  void finish(const std::function<void()>& on_wait = {}, double period = 0.5);
+  // and ends. `end`: the discharge time the discharge ended at (default: the last sample's);
+  // frames of `every` alone after it are not asked for. Waits for the thread, calling on_wait
+  // every `period` seconds meanwhile. Throws AveragingError when the averager thread has
+  // failed. A stop flag set meanwhile abandons the rest (as stop()).
+  void finish(const std::function<void()>& on_wait = {}, double period = 0.5,
+              std::optional<double> end = std::nullopt);
   // Abandons the samples not yet averaged and the open windows; returns when the thread has
   // ended (after the frame it may be computing). Frames already written stay.
   void stop();
@@ -167,7 +226,9 @@ class Averager {
  private:
   void run();
   void take(std::shared_ptr<const Snapshot> s);
-  bool needed(double t) const;
+  bool needed(double t);
+  // The grid time >= 0 of an open window nearest x, if any.
+  std::optional<double> nearest_grid_time(double x);
   void emit(std::size_t frame);
   bool stop_requested() const;
   void join_thread();
@@ -185,6 +246,7 @@ class Averager {
   std::deque<std::shared_ptr<const Snapshot>> queue_;
   AveragerStatus status_;
   double last_pushed_ = -INFINITY;
+  std::optional<double> end_;  // given to finish
   bool closed_ = false, abandon_ = false, failed_ = false;
   std::string error_;
   FailureKind error_kind_ = FailureKind::InputOutput;

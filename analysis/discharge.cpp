@@ -36,6 +36,8 @@ DischargeFit fit_discharge_rate(const std::vector<DischargePoint>& rows, double 
   }
   fit.reached = true;
   fit.rate = ctd / ctt;
+  fit.mean_time = mt;
+  fit.mean_discharged = md;
   fit.t_begin = t_min;
   fit.t_end = t_max;
   return fit;
@@ -50,6 +52,36 @@ SizeMoments uniform_size_moments(double d_min, double d_max, double density) {
                              : d_min * d_min * d_min;
   m.mean_mass = density * M_PI / 6.0 * mean_d3;
   return m;
+}
+
+std::optional<SizeMoments> scene_size_moments(const Scene& s) {
+  if (s.particles.kind == SourceKind::Fill) {
+    return uniform_size_moments(s.particles.fill.diameter_min, s.particles.fill.diameter_max,
+                                s.material.density);
+  }
+  if (s.particles.list.empty()) return std::nullopt;
+  SizeMoments m;
+  for (const ParticleInit& p : s.particles.list) {
+    m.mean_diameter += p.diameter;
+    m.mean_mass += s.material.density * M_PI / 6.0 * p.diameter * p.diameter * p.diameter;
+  }
+  m.mean_diameter /= static_cast<double>(s.particles.list.size());
+  m.mean_mass /= static_cast<double>(s.particles.list.size());
+  return m;
+}
+
+DischargeSummary summarize_discharge(const Scene& scene, const std::vector<DischargePoint>& rows,
+                                     double initial, double bulk_density) {
+  DischargeSummary d;
+  d.fit = fit_discharge_rate(rows, initial, DischargeSummary::kFrom, DischargeSummary::kTo);
+  d.bulk_density = bulk_density;
+  d.sizes = scene_size_moments(scene);
+  d.beverloo = std::numeric_limits<double>::quiet_NaN();
+  if (scene.hopper && std::isfinite(bulk_density) && d.sizes) {
+    d.beverloo = beverloo_rate(bulk_density, scene.hopper->orifice_diameter, *d.sizes,
+                               DischargeSummary::kC, DischargeSummary::kK);
+  }
+  return d;
 }
 
 double beverloo_rate(double bulk_density, double orifice_diameter, const SizeMoments& sizes,

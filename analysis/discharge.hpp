@@ -10,7 +10,10 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 #include <vector>
+
+#include "scene/scene.hpp"
 
 namespace hopper {
 
@@ -27,6 +30,9 @@ struct DischargeFit {
   double rate = 0;                // particles per time unit [1 / sqrt(d/g)]
   double t_begin = 0, t_end = 0;  // the first and last row of the window [sqrt(d/g)]
   std::size_t points = 0;         // rows in the window
+  // The centroid of the window's rows, which the fitted line passes through: discharged(t) =
+  // mean_discharged + rate (t - mean_time).
+  double mean_time = 0, mean_discharged = 0;
 };
 
 // rows in any order of time; `initial`: the particles there were before the discharge.
@@ -40,10 +46,26 @@ struct SizeMoments {
   double mean_mass = 0;      // [m]
 };
 SizeMoments uniform_size_moments(double d_min, double d_max, double density);
+// The scene's initial particles: a fill's uniform distribution, or a list's own diameters; none
+// for a particle file (its sizes are not in the scene).
+std::optional<SizeMoments> scene_size_moments(const Scene& scene);
 
 // Beverloo's rate in particles per time unit [1 / sqrt(d/g)]: bulk_density [m / d^3],
 // orifice diameter D0 [d], g [g]. NaN when D0 <= k <d> (no flow predicted).
 double beverloo_rate(double bulk_density, double orifice_diameter, const SizeMoments& sizes,
                      double C = 0.58, double k = 1.5, double g = 1.0);
+
+// What a hopper run's series says of its discharge (hopper sweep's columns, the dashboard's
+// plot): the fit over 10-60 % of `initial`, and Beverloo's rate for the scene's hopper and
+// sizes with the measured bulk density (NaN when unknown: no hopper, no packing yet, no sizes).
+struct DischargeSummary {
+  DischargeFit fit;
+  double beverloo = 0;  // particles per time unit, or NaN [1 / sqrt(d/g)]
+  double bulk_density = 0;           // as given [m / d^3]
+  std::optional<SizeMoments> sizes;  // scene_size_moments
+  static constexpr double kC = 0.58, kK = 1.5, kFrom = 0.1, kTo = 0.6;
+};
+DischargeSummary summarize_discharge(const Scene& scene, const std::vector<DischargePoint>& rows,
+                                     double initial, double bulk_density);
 
 }  // namespace hopper

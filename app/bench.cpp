@@ -100,7 +100,10 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
 nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int threads,
                               double particle_steps_per_s, bool quiet) {
   AveragingSettings settings = loaded.scene.averaging;
-  const std::vector<double> times = settings.times;
+  // The scene's frames: its times, and with averaging.every those over the longest discharge
+  // its stages allow.
+  const std::vector<double> times =
+      SamplePlan(settings, planned_discharge_duration(loaded.scene.stages)).frame_times();
   Simulation sim(base, threads);
   sim.open_orifice();
   sim.run_steps(200);
@@ -126,7 +129,8 @@ nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int 
   const double all_s = time_frame(FieldSelection{}, "all fields");
   omp_set_num_threads(before);
   // Simulation wall time of the discharge up to the last frame's window end, at this rate.
-  const double last = times.empty() ? 0.0 : plan.last_time(plan.frames() - 1);
+  const double last =
+      times.empty() ? 0.0 : times.back() + plan.half_count() * plan.interval();
   const double sim_s = last / base.time_step * static_cast<double>(sim.particles().size()) /
                        particle_steps_per_s;
   return {{"kernel", kernel_name(settings.kernel)},

@@ -12,6 +12,7 @@
 #include "app/cli.hpp"
 #include "app/progress.hpp"
 #include "run/run.hpp"
+#include "run/probe.hpp"
 #include "run/replay.hpp"
 #include "app/sweep.hpp"
 #include "io/scene_json.hpp"
@@ -38,6 +39,7 @@ const char* kUsage =
     "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects] [--averaging]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
+    "  hopper probe RUN_DIR --r R --z Z\n"
     "  hopper sweep SCENE.json --vary KEY.PATH=V1,V2,... [--vary ...] [--reference KEY.PATH=V]...\n"
     "               [--out DIR] [--threads K] [--set KEY.PATH=VALUE]...   (hopper sweep --help)\n"
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
@@ -179,6 +181,30 @@ int cmd_average(const hopper::Args& a) {
   return r.stopped ? 1 : 0;
 }
 
+// The fields at the grid point nearest (R, Z) for every stored frame, as JSON on stdout
+// (run/probe.hpp). Exit 2 for an r or z that is not a number or off the grid, 1 without
+// fields.h5.
+int cmd_probe(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("probe takes one RUN_DIR");
+  for (const char* flag : {"r", "z"}) {
+    if (!a.has(flag)) throw hopper::UsageError(std::string("probe needs --") + flag);
+  }
+  const std::string& dir = a.positional[0];
+  if (!std::filesystem::is_directory(dir)) {
+    std::cerr << "hopper probe: " << dir << ": not a run directory (no such directory)\n";
+    return 1;
+  }
+  try {
+    const double r = hopper::parse_probe_coordinate("r", a.get("r", ""));
+    const double z = hopper::parse_probe_coordinate("z", a.get("z", ""));
+    std::cout << hopper::probe_run(dir, r, z).dump(2) << "\n";
+  } catch (const hopper::Failure& e) {
+    std::cerr << "hopper probe: " << e.what() << "\n";
+    return hopper::exit_code(e.kind);
+  }
+  return 0;
+}
+
 // Runs the scene once per combination of the varied values (app/sweep.hpp); the table on
 // stdout, progress on stderr.
 int cmd_sweep(const hopper::Args& a) {
@@ -302,13 +328,14 @@ int main(int argc, char** argv) {
         argc, argv,
         {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
          "web", "scenes", "start", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
-         "http-threads", "vary", "reference"},
+         "http-threads", "vary", "reference", "r", "z"},
         {"effects", "averaging", "help"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "resume") return cmd_resume(a);
     if (a.command == "validate") return cmd_validate(a);
     if (a.command == "bench") return cmd_bench(a);
     if (a.command == "average") return cmd_average(a);
+    if (a.command == "probe") return cmd_probe(a);
     if (a.command == "sweep") return cmd_sweep(a);
     if (a.command == "serve") return cmd_serve(a);
     if (a.command == "help" || a.command == "--help" || a.command == "-h" || a.has("help")) {

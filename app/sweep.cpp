@@ -282,7 +282,7 @@ void simulation_metrics(const LoadedScene& loaded, const RunStatus& st, const fs
         row.v["particle_steps_per_s"] = particle_time / loaded.scene.time_step / st.wall_seconds;
       }
       const double initial = static_cast<double>(rows.front().particles + rows.front().discharged);
-      const DischargeFit fit = fit_discharge_rate(pts, initial);
+      const DischargeFit fit = summarize_discharge(loaded.scene, pts, initial, bulk).fit;
       if (fit.reached) {
         row.v["discharge_rate"] = fit.rate;
         row.v["discharge_fit_from"] = fit.t_begin;
@@ -290,24 +290,9 @@ void simulation_metrics(const LoadedScene& loaded, const RunStatus& st, const fs
       }
     }
   }
-  const Scene& s = loaded.scene;
-  if (s.hopper && std::isfinite(bulk)) {
-    std::optional<SizeMoments> sizes;
-    if (s.particles.kind == SourceKind::Fill) {
-      sizes = uniform_size_moments(s.particles.fill.diameter_min, s.particles.fill.diameter_max,
-                                   s.material.density);
-    } else if (!s.particles.list.empty()) {
-      SizeMoments m;
-      for (const ParticleInit& p : s.particles.list) {
-        m.mean_diameter += p.diameter;
-        m.mean_mass += s.material.density * M_PI / 6.0 * p.diameter * p.diameter * p.diameter;
-      }
-      m.mean_diameter /= static_cast<double>(s.particles.list.size());
-      m.mean_mass /= static_cast<double>(s.particles.list.size());
-      sizes = m;
-    }
-    if (sizes) row.v["beverloo_rate"] = beverloo_rate(bulk, s.hopper->orifice_diameter, *sizes);
-  }
+  // Beverloo's rate needs no series: the one definition with the fit (analysis/discharge.hpp).
+  const DischargeSummary d = summarize_discharge(loaded.scene, {}, 0, bulk);
+  if (loaded.scene.hopper && std::isfinite(bulk) && d.sizes) row.v["beverloo_rate"] = d.beverloo;
 }
 
 double smallest_diameter(const Scene& s) {
@@ -707,6 +692,10 @@ SweepResult run_sweep(const SweepOptions& opt) {
     if (contacts && !s.output.contacts) override_with("output.contacts", true, "false");
     override_with("averaging.times", json::array(),
                   json(averaging_of[first].times).dump() + "; the averaging is replayed per row");
+    // No in-run frames of averaging.every either (the rows compare the frames at times).
+    if (s.averaging.every > 0) {
+      override_with("averaging.every", nullptr, format_number(s.averaging.every));
+    }
     G.scene = parse_scene(j, base_dir);
   }
 

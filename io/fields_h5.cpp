@@ -294,7 +294,8 @@ std::vector<FieldFrameInfo> list_field_frames(const std::string& path) {
   }
 }
 
-StoredFieldFrame read_field_frame(const std::string& path, const std::string& key) {
+StoredFieldFrame read_field_frame(const std::string& path, const std::string& key,
+                                  const FieldSelection* only) {
   h5::quiet();
   H5::H5File file = h5::open_file(path, H5F_ACC_RDONLY);
   try {
@@ -337,6 +338,7 @@ StoredFieldFrame read_field_frame(const std::string& path, const std::string& ke
     f.present = FieldSelection{false, false, false, false, false, false};
     for (const Array& a : kArrays) {
       if (!g.nameExists(a.name)) continue;
+      if (only != nullptr && (a.flag == nullptr || !(only->*a.flag))) continue;
       H5::DataSet ds = g.openDataSet(a.name);
       const std::vector<hsize_t> want = dims_of(a, f.nz, f.nr), got = dims_in_file(ds);
       if (got != want) {
@@ -351,6 +353,62 @@ StoredFieldFrame read_field_frame(const std::string& path, const std::string& ke
     return out;
   } catch (const H5::Exception& e) {
     fail(path, "cannot read frame " + key + ": " + describe(e));
+  }
+}
+
+FieldPointSeries read_field_point(const std::string& path, std::size_t ir, std::size_t iz) {
+  h5::quiet();
+  H5::H5File file = h5::open_file(path, H5F_ACC_RDONLY);
+  try {
+    const FieldsGrid grid = read_grid(file, path);
+    const std::size_t nr = grid.r.size(), nz = grid.z.size();
+    if (ir >= nr || iz >= nz) {
+      fail(path, "grid point (" + std::to_string(ir) + ", " + std::to_string(iz) +
+                     ") outside the grid of " + std::to_string(nr) + " x " + std::to_string(nz));
+    }
+    FieldPointSeries out;
+    out.ir = ir;
+    out.iz = iz;
+    out.r = grid.r[ir];
+    out.z = grid.z[iz];
+    for (std::string& key : frame_keys(file, path, grid).complete) {
+      const std::string object = "/frames/" + key;
+      H5::Group g = file.openGroup(object);
+      FieldPointFrame f;
+      f.info.time = h5::read_double_attribute(g, path, object, "time");
+      f.info.discharge_time = h5::read_double_attribute(g, path, object, "discharge_time");
+      f.info.requested_time = g.attrExists("requested_time")
+                                  ? h5::read_double_attribute(g, path, object, "requested_time")
+                                  : f.info.discharge_time;
+      f.info.complete =
+          !g.attrExists("complete") || h5::read_int_attribute(g, path, object, "complete") != 0;
+      for (const Array& a : kArrays) {
+        if (!g.nameExists(a.name)) continue;
+        H5::DataSet ds = g.openDataSet(a.name);
+        const std::vector<hsize_t> want = dims_of(a, nz, nr);
+        if (dims_in_file(ds) != want) {
+          fail(path, object + "/" + a.name + " has shape " + dims_text(dims_in_file(ds)) +
+                         ", not " + dims_text(want));
+        }
+        // The point's components: (1, 1[, 3[, 3]]) from (iz, ir[, 0[, 0]]).
+        std::vector<hsize_t> start(want.size(), 0), count = want;
+        start[0] = iz;
+        start[1] = ir;
+        count[0] = count[1] = 1;
+        H5::DataSpace in_file = ds.getSpace();
+        in_file.selectHyperslab(H5S_SELECT_SET, count.data(), start.data());
+        const hsize_t n = a.components;
+        H5::DataSpace in_memory(1, &n);
+        FieldPointValues v{a.name, std::vector<double>(a.components)};
+        ds.read(v.values.data(), H5::PredType::NATIVE_DOUBLE, in_memory, in_file);
+        f.fields.push_back(std::move(v));
+      }
+      f.info.key = std::move(key);
+      out.frames.push_back(std::move(f));
+    }
+    return out;
+  } catch (const H5::Exception& e) {
+    fail(path, "cannot read the grid point: " + describe(e));
   }
 }
 

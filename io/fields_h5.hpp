@@ -88,7 +88,28 @@ FieldsGrid read_fields_grid(const std::string& path);
 // The frames in key order (a last one left incomplete by a killed writer left out). Throws
 // std::runtime_error naming the file when it is missing or not a fields file.
 std::vector<FieldFrameInfo> list_field_frames(const std::string& path);
-// One frame by key ("000001"). Throws std::runtime_error naming the file and key.
-StoredFieldFrame read_field_frame(const std::string& path, const std::string& key);
+// One frame by key ("000001"). Throws std::runtime_error naming the file and key. With `only`,
+// just the datasets of those fields (their parts left out).
+StoredFieldFrame read_field_frame(const std::string& path, const std::string& key,
+                                  const FieldSelection* only = nullptr);
+
+// One grid point of every frame (`hopper probe`, GET /api/runs/{id}/probe): each dataset's
+// components at (iz, ir), read by a hyperslab selection of that point alone, so that the cost
+// does not grow with the grid. Vectors (r, theta, z), tensors row-major in (r, theta, z).
+struct FieldPointValues {
+  std::string name;            // the dataset: "density", "velocity", "stress_kinetic", ...
+  std::vector<double> values;  // 1, 3 or 9 components
+};
+struct FieldPointFrame {
+  FieldFrameInfo info;  // key, time, discharge_time, requested_time, complete
+  std::vector<FieldPointValues> fields;  // in the order of the layout above, those present
+};
+struct FieldPointSeries {
+  std::size_t ir = 0, iz = 0;
+  double r = 0, z = 0;  // the grid point's coordinates [d]
+  std::vector<FieldPointFrame> frames;  // in key order, as list_field_frames
+};
+// Throws std::runtime_error naming the file when it cannot be read or (ir, iz) is off its grid.
+FieldPointSeries read_field_point(const std::string& path, std::size_t ir, std::size_t iz);
 
 }  // namespace hopper

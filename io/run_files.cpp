@@ -2,6 +2,7 @@
 
 #include "scene/failure.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cinttypes>
 #include <cstdlib>
@@ -219,7 +220,7 @@ nlohmann::json read_json_file(const std::string& path) {
 
 const char* const kSeriesHeader =
     "time,stage,particles,discharged,kinetic_energy,wall_force_x,wall_force_y,wall_force_z,"
-    "discharge_time,rotational_energy,potential_energy,elastic_energy,contacts";
+    "discharge_time,rotational_energy,potential_energy,elastic_energy,contacts,mass";
 
 SeriesWriter::SeriesWriter(const std::string& path) : path_(path) {
   file_ = std::fopen(path_.c_str(), "wb");
@@ -305,6 +306,8 @@ void SeriesWriter::append(const SeriesRow& r) {
   put_float(line, r.elastic_energy);
   line += ',';
   put_int(line, r.contacts);
+  line += ',';
+  put_float(line, r.mass);
   line += '\n';
   // One fwrite of the whole line, then fflush: a process killed after append returns leaves
   // the row complete in the file.
@@ -351,7 +354,7 @@ std::vector<SeriesRow> read_series(const std::string& path) {
             c_fy = column("wall_force_y", true), c_fz = column("wall_force_z", true),
             c_dt = column("discharge_time", false), c_rot = column("rotational_energy", false),
             c_pot = column("potential_energy", false), c_el = column("elastic_energy", false),
-            c_contacts = column("contacts", false);
+            c_contacts = column("contacts", false), c_mass = column("mass", false);
   std::vector<SeriesRow> rows;
   for (std::size_t n = 1; n < lines.size(); ++n) {
     if (lines[n].empty()) continue;
@@ -380,9 +383,89 @@ std::vector<SeriesRow> read_series(const std::string& path) {
     r.potential_energy = number(c_pot);
     r.elastic_energy = number(c_el);
     r.contacts = static_cast<std::int64_t>(number(c_contacts));
+    r.mass = number(c_mass);
     rows.push_back(r);
   }
   return rows;
+}
+
+SeriesChunk read_series_chunk(const std::string& path, std::uint64_t from, std::size_t max_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open: " + errno_text());
+  std::string header;
+  if (!std::getline(in, header) || in.eof()) fail(path, "no header line");
+  const std::uint64_t body = header.size() + 1;
+  SeriesChunk c;
+  for (std::size_t start = 0;;) {
+    const std::size_t comma = header.find(',', start);
+    c.columns.push_back(header.substr(start, comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  c.data.resize(c.columns.size());
+  in.seekg(0, std::ios::end);
+  const auto size = static_cast<std::uint64_t>(in.tellg());
+  if (from == 0) from = body;
+  if (from > size) {
+    throw std::invalid_argument("from: " + std::to_string(from) + " is past the end of " +
+                                "series.csv (" + std::to_string(size) + " bytes)");
+  }
+  if (from < body) {
+    throw std::invalid_argument("from: " + std::to_string(from) +
+                                " is inside the header (rows begin at " + std::to_string(body) +
+                                ")");
+  }
+  if (from > body) {
+    in.seekg(static_cast<std::streamoff>(from - 1));
+    if (in.get() != '\n') {
+      throw std::invalid_argument("from: " + std::to_string(from) +
+                                  " is not the start of a row (give 0 or an earlier answer's next)");
+    }
+  }
+  // Complete rows only: a last line without its newline is still being written. A row longer
+  // than max_bytes is read whole all the same.
+  std::string text;
+  std::size_t used = 0;
+  for (std::uint64_t want = std::max<std::size_t>(max_bytes, 1);; want *= 2) {
+    in.clear();
+    in.seekg(static_cast<std::streamoff>(from));
+    text.assign(static_cast<std::size_t>(std::min<std::uint64_t>(size - from, want)), '\0');
+    in.read(text.data(), static_cast<std::streamsize>(text.size()));
+    text.resize(static_cast<std::size_t>(in.gcount()));
+    const std::size_t end = text.rfind('\n');
+    used = end == std::string::npos ? 0 : end + 1;
+    if (used > 0 || from + text.size() >= size) break;
+  }
+  c.from = from;
+  c.next = from + used;
+  c.more = from + text.size() < size && used > 0;
+  std::size_t line_start = 0;
+  while (line_start < used) {
+    const std::size_t line_end = text.find('\n', line_start);
+    std::size_t k = 0, start = line_start;
+    for (; k < c.columns.size(); ++k) {
+      const std::size_t stop = std::min(text.find(',', start), line_end);
+      char* e = nullptr;
+      const std::string field = text.substr(start, stop - start);
+      const double v = std::strtod(field.c_str(), &e);
+      if (field.empty() || *e != 0) {
+        fail(path, "byte " + std::to_string(from + start) + ": '" + field + "' is not a number");
+      }
+      c.data[k].push_back(v);
+      start = stop + 1;
+      if (stop == line_end) {
+        ++k;
+        break;
+      }
+    }
+    if (k != c.columns.size() || start != line_end + 1) {
+      fail(path, "byte " + std::to_string(from + line_start) + ": a row of another length than "
+                     "the header");
+    }
+    ++c.rows;
+    line_start = line_end + 1;
+  }
+  return c;
 }
 
 }  // namespace hopper

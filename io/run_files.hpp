@@ -92,6 +92,7 @@ struct SeriesRow {
   double potential_energy = 0;          // gravitational [m g d]
   double elastic_energy = 0;            // stored in the contacts [m g d]
   std::int64_t contacts = 0;
+  double mass = 0;  // of the particles in the simulation: their weight is mass |g| [m]
 };
 
 // The header line of series.csv, without the newline. SPEC.md fixes its first eight columns.
@@ -135,6 +136,22 @@ class SeriesWriter {
 // std::runtime_error naming the file when it cannot be read, lacks one of the eight columns, or
 // a field is not a number.
 std::vector<SeriesRow> read_series(const std::string& path);
+
+// Part of series.csv as columns, for a reader following a growing file (the dashboard): the
+// complete rows from byte `from` on (0: the first row after the header; otherwise the start of
+// a row, as `next` of an earlier chunk), at most about `max_bytes` of them. Every field is a
+// number, so each column is an array of doubles.
+struct SeriesChunk {
+  std::vector<std::string> columns;        // the header's names
+  std::vector<std::vector<double>> data;   // per column, the rows read
+  std::uint64_t from = 0, next = 0;        // byte offsets of the first row read and after the last
+  std::size_t rows = 0;
+  bool more = false;                       // stopped at max_bytes before the last complete row
+};
+// Throws std::invalid_argument when `from` is past the end of the file or not the start of a
+// row, std::runtime_error naming the file when it cannot be read or a field is not a number.
+SeriesChunk read_series_chunk(const std::string& path, std::uint64_t from,
+                              std::size_t max_bytes = 4 << 20);
 
 // Writes `j` to `path` atomically (PATH.tmp, then rename over), pretty-printed with 2 spaces
 // and a final newline. Throws std::runtime_error naming the file.

@@ -361,7 +361,7 @@ constexpr std::string_view kOutputKeys[] = {"snapshot_interval", "contacts", "se
                                             "checkpoint_interval"};
 constexpr std::string_view kAveragingKeys[] = {
     "kernel", "spatial_width", "temporal_width",     "sample_interval", "grid", "azimuthal_samples",
-    "times",  "fields",        "symmetric_two_point"};
+    "times",  "every",         "fields",           "symmetric_two_point"};
 constexpr std::string_view kGridKeys[] = {"r_max", "z_min", "z_max", "spacing"};
 constexpr std::string_view kRenderKeys[] = {"times", "images", "width", "height", "color_by"};
 constexpr std::string_view kEffectKeys[] = {
@@ -776,7 +776,8 @@ std::vector<double> sorted_times(std::vector<double> times) {
 }
 
 // Defaults from scene/averaging.hpp; with a hopper the grid spans its radius and height.
-AveragingSettings read_averaging(Reader r, const std::optional<HopperDef>& hopper) {
+AveragingSettings read_averaging(Reader r, const std::optional<HopperDef>& hopper,
+                                 double time_step) {
   AveragingSettings a;
   a.kernel = kernel_from_name(r.choice("kernel", kKernelNames, kernel_name(a.kernel)));
   a.spatial_width = r.number("spatial_width", a.spatial_width, kPositive);
@@ -799,6 +800,15 @@ AveragingSettings read_averaging(Reader r, const std::optional<HopperDef>& hoppe
   a.azimuthal_samples = static_cast<int>(
       r.integer("azimuthal_samples", a.azimuthal_samples, 1, kMaxAzimuthalSamples));
   a.times = sorted_times(r.numbers("times", kNonNegative));
+  if (const std::optional<double> every = r.maybe_number("every", kPositive)) {
+    // A frame per step or closer is the same sample again (and a frame costs far more than a
+    // step): refused rather than computed.
+    if (*every < time_step * (1 - 1e-9)) {
+      fail(r.at("every"), "must be at least the time step (" + format_number(time_step) +
+                              "), got " + format_number(*every));
+    }
+    a.every = *every;
+  }
   std::vector<std::string> all(kFieldNames.begin(), kFieldNames.end());
   const std::vector<std::string> fields = r.subset("fields", kFieldNames, all);
   for (std::size_t k = 0; k < kFieldNames.size(); ++k) {
@@ -976,7 +986,8 @@ LoadedScene parse_scene(const nlohmann::json& j, const std::string& base_dir,
   s.walls = read_walls(scene, s.hopper);
   s.stages = read_stages(scene);
   s.output = read_output(scene.object("output", kOutputKeys));
-  s.averaging = read_averaging(scene.object("averaging", kAveragingKeys), s.hopper);
+  s.averaging =
+      read_averaging(scene.object("averaging", kAveragingKeys), s.hopper, s.time_step);
   s.render = read_render(scene.object("render", kRenderKeys));
   s.effects = resolve_effects(scene.object("effects", kEffectKeys), s);
   loaded.resolved["effects"] = effects_json(s.effects);

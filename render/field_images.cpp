@@ -5,6 +5,7 @@
 #include <vtkPolyData.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -51,7 +52,39 @@ const std::vector<double>& dataset(const FieldFrame& f, const std::string& name)
   return f.couple_stress;
 }
 
+// Rows drawn: up to the highest one holding material (density > 0), when density is known,
+// so that the empty top of a hopper does not squeeze the bed.
+std::size_t rows_drawn(const FieldFrame& f) {
+  const std::size_t nr = f.nr, nz = f.nz;
+  std::size_t rows = nz;
+  if (f.density.size() == nr * nz) {
+    rows = 1;
+    for (std::size_t iz = 0; iz < nz; ++iz) {
+      for (std::size_t ir = 0; ir < nr; ++ir) {
+        if (f.density[iz * nr + ir] > 0) rows = std::max(rows, iz + 2);
+      }
+    }
+    rows = std::min(rows, nz);
+  }
+  return rows;
+}
+
+// The world box of a field image: mirrored about the axis, out to the grid or the wall.
+std::array<double, 4> field_box(const FieldFrame& f, std::size_t rows, const ImageOptions& opt) {
+  const double x_extent = std::max(f.r.back(), opt.outline.present ? opt.outline.radius : 0.0);
+  return {-x_extent, x_extent, f.z.front(), f.z[rows - 1]};
+}
+
 }  // namespace
+
+PlotFrame field_image_frame(const FieldFrame& f, const ImageOptions& opt) {
+  if (f.nr == 0 || f.nz == 0 || f.r.size() != f.nr || f.z.size() != f.nz) {
+    throw RenderInputError("the fields frame at discharge time " + time_label(f.discharge_time) +
+                           " has no grid");
+  }
+  const auto b = field_box(f, rows_drawn(f), opt);
+  return fit_plot_frame(opt.width, opt.height, b[0], b[1], b[2], b[3], true);
+}
 
 FieldQuantity field_quantity(std::string_view kind) {
   const FieldKind& k = field_kind(kind);
@@ -74,18 +107,7 @@ Image render_field(const FieldFrame& f, std::string_view kind_name, const ImageO
     return data[p * per + static_cast<std::size_t>(kind.component)];
   };
 
-  // Rows drawn: up to the highest one holding material (density > 0), when density is known,
-  // so that the empty top of a hopper does not squeeze the bed.
-  std::size_t rows = nz;
-  if (f.density.size() == nr * nz) {
-    rows = 1;
-    for (std::size_t iz = 0; iz < nz; ++iz) {
-      for (std::size_t ir = 0; ir < nr; ++ir) {
-        if (f.density[iz * nr + ir] > 0) rows = std::max(rows, iz + 2);
-      }
-    }
-    rows = std::min(rows, nz);
-  }
+  const std::size_t rows = rows_drawn(f);
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (std::size_t iz = 0; iz < rows; ++iz) {
     for (std::size_t ir = 0; ir < nr; ++ir) {
@@ -109,8 +131,8 @@ Image render_field(const FieldFrame& f, std::string_view kind_name, const ImageO
   }
 
   Canvas c(opt.width, opt.height);
-  const double x_extent = std::max(f.r.back(), opt.outline.present ? opt.outline.radius : 0.0);
-  c.set_box(-x_extent, x_extent, f.z.front(), f.z[rows - 1]);
+  const auto box = field_box(f, rows, opt);
+  c.set_box(box[0], box[1], box[2], box[3]);
 
   ShapeBuilder map(kLayerBack);
   for (std::size_t iz = 0; iz + 1 < rows; ++iz) {

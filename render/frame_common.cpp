@@ -212,16 +212,34 @@ int Canvas::font_size(double fraction_of_height) const {
   return std::max(7, static_cast<int>(std::lround(fraction_of_height * height_)));
 }
 
-const PlotFrame& Canvas::set_box(double x_min, double x_max, double z_min, double z_max,
-                                 bool colour_bar) {
-  // The box a little larger than asked, so that nothing touches the axes; ticks at nice values
-  // inside it, about five intervals along the longer side.
+PlotFrame fit_plot_frame(int width, int height, double x_min, double x_max, double z_min,
+                         double z_max, bool colour_bar) {
+  // The box a little larger than asked, so that nothing touches the axes.
   const double pad = 0.02 * std::max(x_max - x_min, z_max - z_min);
-  PlotFrame& f = frame_;
+  PlotFrame f;
+  f.width = width;
+  f.height = height;
   f.x_min = x_min - pad;
   f.x_max = x_max + pad;
   f.z_min = z_min - pad;
   f.z_max = z_max + pad;
+  const double W = width, H = height;
+  const double left = kLeft * W, right = W - (colour_bar ? kRightWithBar : kRight) * W;
+  const double bottom = kBottom * H, top = H - kTop * H;
+  const double k = std::max((f.x_max - f.x_min) / (right - left), (f.z_max - f.z_min) / (top - bottom));
+  f.world_per_pixel = k;
+  // The box centre lands on the plot area's centre (display coordinates: y up from the bottom).
+  const double pcx = 0.5 * (left + right), pcy = 0.5 * (bottom + top);
+  f.center_x = 0.5 * (f.x_min + f.x_max) - k * (pcx - W / 2);
+  f.center_z = 0.5 * (f.z_min + f.z_max) - k * (pcy - H / 2);
+  return f;
+}
+
+const PlotFrame& Canvas::set_box(double x_min, double x_max, double z_min, double z_max,
+                                 bool colour_bar) {
+  frame_ = fit_plot_frame(width_, height_, x_min, x_max, z_min, z_max, colour_bar);
+  PlotFrame& f = frame_;
+  // Ticks at nice values inside the box, about five intervals along the longer side.
   const double span_x = f.x_max - f.x_min, span_z = f.z_max - f.z_min;
   const int target_x = span_x >= span_z ? 5 : std::clamp(static_cast<int>(6 * span_x / span_z), 2, 5);
   const int target_z = span_z >= span_x ? 5 : std::clamp(static_cast<int>(6 * span_z / span_x), 2, 5);
@@ -233,15 +251,7 @@ const PlotFrame& Canvas::set_box(double x_min, double x_max, double z_min, doubl
   };
   x_axis_ = ticks(f.x_min, f.x_max, target_x);
   z_axis_ = ticks(f.z_min, f.z_max, target_z);
-  const double W = width_, H = height_;
-  const double left = kLeft * W, right = W - (colour_bar ? kRightWithBar : kRight) * W;
-  const double bottom = kBottom * H, top = H - kTop * H;
-  const double k = std::max((f.x_max - f.x_min) / (right - left), (f.z_max - f.z_min) / (top - bottom));
-  f.world_per_pixel = k;
-  // The box centre lands on the plot area's centre (display coordinates: y up from the bottom).
-  const double pcx = 0.5 * (left + right), pcy = 0.5 * (bottom + top);
-  f.center_x = 0.5 * (f.x_min + f.x_max) - k * (pcx - W / 2);
-  f.center_z = 0.5 * (f.z_min + f.z_max) - k * (pcy - H / 2);
+  const double k = f.world_per_pixel, H = height_;
 
   vtkCamera* cam = renderer_->GetActiveCamera();
   cam->ParallelProjectionOn();

@@ -77,6 +77,12 @@ AxisRange nice_range(double lo, double hi, int target = 5);
 // not safe to use from two threads at once (seen: crashes and different glyph pixels), so a
 // Canvas holds a process-wide lock from construction to destruction: images are drawn one at a
 // time, from whatever thread.
+// The pixel map of a width x height image whose plot area (margins for the title, the axes and,
+// with colour_bar, the colour bar) shows the world box, padded by 2 %: what Canvas::set_box sets,
+// computed without drawing.
+PlotFrame fit_plot_frame(int width, int height, double x_min, double x_max, double z_min,
+                         double z_max, bool colour_bar);
+
 class Canvas {
  public:
   Canvas(int width, int height);

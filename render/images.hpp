@@ -99,6 +99,9 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& options,
 // one of the field kinds of run_renders.hpp. Throws RenderInputError when the frame lacks the
 // field or the kind is not a field kind.
 Image render_field(const FieldFrame& frame, std::string_view kind, const ImageOptions& options);
+// The pixel map render_field gives every field kind of this frame (its box follows the frame:
+// the rows up to the material), computed from the grid and density alone, without drawing.
+PlotFrame field_image_frame(const FieldFrame& frame, const ImageOptions& options);
 
 // What a field kind shows: the dataset and component of fields.h5 and the colour bar's title.
 struct FieldQuantity {

@@ -272,7 +272,8 @@ RunFrames list_run_frames(const std::string& run_dir) {
 }
 
 std::string ensure_run_image(const std::string& run_dir, const std::string& kind,
-                             std::optional<double> t) {
+                             std::optional<double> t, PlotFrame* frame) {
+  if (frame) *frame = PlotFrame{};
   if (!is_image_kind(kind)) {
     std::string known;
     for (std::string_view k : kImageKinds) known += (known.empty() ? "" : ", ") + std::string(k);
@@ -291,9 +292,18 @@ std::string ensure_run_image(const std::string& run_dir, const std::string& kind
     const std::vector<FieldFrameInfo> infos = stored_fields(run_dir);
     const FieldFrameInfo& info = nearest_frame(run_dir, infos, t, kind);
     const std::string path = image_path(run_dir, kind, info.discharge_time);
-    if (fs::exists(path)) return path;
-    return render_field_kind(run_dir, kind, read_field_frame(fields_file(run_dir), info.key).frame,
-                             settings);
+    if (fs::exists(path)) {
+      // The pixel map needs the grid and the density only.
+      if (frame) {
+        const FieldSelection density{true, false, false, false, false, false};
+        *frame = field_image_frame(read_field_frame(fields_file(run_dir), info.key, &density).frame,
+                                   settings.image);
+      }
+      return path;
+    }
+    const FieldFrame f = read_field_frame(fields_file(run_dir), info.key).frame;
+    if (frame) *frame = field_image_frame(f, settings.image);
+    return render_field_kind(run_dir, kind, f, settings);
   }
   // weighting_function: from the settings alone, labelled with the stored time nearest t
   // (fields frames first, then snapshots), or t itself when nothing is stored.

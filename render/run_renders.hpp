@@ -75,9 +75,11 @@ RunFrames list_run_frames(const std::string& run_dir);
 // images/KIND_T.png for the stored time nearest t (the latest when t is empty), rendered now
 // unless the file is already there; returns its path. Particle kinds use the nearest snapshot,
 // field kinds the nearest fields frame, weighting_function the scene's averaging settings.
-// Throws RenderInputError when the run has nothing to draw it from.
+// With `frame`, a field kind's pixel map is stored there (field_image_frame: what a click on
+// the image needs to find its r and z); other kinds leave it with width 0. Throws
+// RenderInputError when the run has nothing to draw it from.
 std::string ensure_run_image(const std::string& run_dir, const std::string& kind,
-                             std::optional<double> t);
+                             std::optional<double> t, PlotFrame* frame = nullptr);
 
 // particles_T.vtu, contacts_T.vtu or fields_T.vtu (what = "particles", "contacts", "fields")
 // for the stored time nearest t (latest when empty), written now unless already there, and

@@ -1,5 +1,6 @@
 #include "run/replay.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -38,10 +39,10 @@ AverageResult average_run(const AverageOptions& opt) {
   // Validated as a whole scene, so that an error names the key as `hopper run` would.
   const LoadedScene loaded = parse_scene(j, opt.run_dir);
   const AveragingSettings& settings = loaded.scene.averaging;
-  const std::vector<double>& times = settings.times;
-  if (times.empty()) {
+  if (!settings.wants_frames()) {
     throw SceneError("averaging.times",
-                     "is empty: nothing to average (e.g. --set averaging.times=[10,20])");
+                     "is empty and averaging.every not given: nothing to average (e.g. --set "
+                     "averaging.times=[10,20] or --set averaging.every=2)");
   }
 
   const std::string snaps_path = (run_dir / "snapshots.h5").string();
@@ -58,9 +59,11 @@ AverageResult average_run(const AverageOptions& opt) {
   if (opens_later(loaded.scene)) {
     std::erase_if(infos, [](const SnapshotInfo& i) { return i.discharge_time == i.time; });
   }
-  const SamplePlan plan(settings.times, settings);
   std::vector<double> dtimes;
   for (const SnapshotInfo& i : infos) dtimes.push_back(i.discharge_time);
+  // The end of the stored discharge bounds the frames of averaging.every.
+  const double end = dtimes.empty() ? -INFINITY : dtimes.back();
+  const SamplePlan plan(settings, end);
   const std::vector<std::size_t> picked = select_stored_samples(plan, dtimes);
 
   const bool contacts = settings.fields.needs_contacts();
@@ -82,6 +85,7 @@ AverageResult average_run(const AverageOptions& opt) {
   result.fields_path = (fs::path(out_dir) / "fields.h5").string();
   AveragerOptions ao;
   ao.queue_capacity = 2;
+  ao.until = end;
   ao.before_sample = opt.averaging_hook;
   ao.stop = opt.stop;
   ao.on_frame = [&opt](const AveragedFrame& f) {
@@ -110,7 +114,7 @@ AverageResult average_run(const AverageOptions& opt) {
   if (result.stopped) {
     averager->stop();
   } else {
-    averager->finish();
+    averager->finish({}, 0.5, end);
     result.stopped = opt.stop && opt.stop->load();
   }
   const AveragerStatus st = averager->status();

@@ -71,9 +71,9 @@ RunOutputs make_outputs(const Scene& scene, const RunOptions& opt, int threads,
   }
   if (o.renders) {
     o.list.push_back(
-        std::make_unique<RenderOutput>(opt.out_dir, *o.snapshots, *o.renders, from));
+        std::make_unique<RenderOutput>(opt.out_dir, *o.snapshots, *o.renders, scene.time_step, from));
   }
-  if (!scene.averaging.times.empty()) {
+  if (scene.averaging.wants_frames()) {
     AveragerOptions ao;
     ao.queue_capacity = opt.averaging_queue;
     ao.before_sample = opt.averaging_hook;

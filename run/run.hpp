@@ -28,7 +28,7 @@ struct RunOptions {
   // still updated every status_period); cleared, it goes on from the same step. Stopping a
   // paused run works.
   const std::atomic<bool>* pause = nullptr;
-  // The averaging thread (when averaging.times is not empty): samples the queue holds before
+  // The averaging thread (when averaging.times or averaging.every ask for frames): samples the queue holds before
   // the simulation waits for it, and a test hook called there with each sample.
   std::size_t averaging_queue = 4;
   std::function<void(const Snapshot&)> averaging_hook;

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -43,6 +44,11 @@ class Trigger {
   static Trigger every(double interval, Clock clock);
   // The given times, in any order.
   static Trigger at(std::vector<double> times, Clock clock, Missed missed);
+  // Times made one at a time, for a list too long to hold (the averaging's sample times with
+  // averaging.every): next_after(x) is the first time later than x, ascending, or none;
+  // next_after(-infinity) the first of all.
+  using Generator = std::function<std::optional<double>(double)>;
+  static Trigger generated(Generator next_after, Clock clock, Missed missed);
 
   // Whether a time is due at this step, by the rule above; passes every time it covers. Call
   // once per step, with non-decreasing readings.
@@ -52,7 +58,7 @@ class Trigger {
   // How far it has got (for checkpoints): the index of the next time; set it back on a trigger
   // made the same way.
   std::int64_t position() const {
-    return periodic() ? next_index_ : static_cast<std::int64_t>(next_time_);
+    return periodic() ? next_index_ : generator_ ? generated_ : static_cast<std::int64_t>(next_time_);
   }
   void set_position(std::int64_t p);
 
@@ -60,8 +66,11 @@ class Trigger {
   Clock clock_ = Clock::Simulation;
   double interval_ = 0;         // > 0: periodic
   std::int64_t next_index_ = 0;  // periodic: the next multiple of interval_
-  std::vector<double> times_;    // otherwise: ascending
+  std::vector<double> times_;    // a list: ascending
   std::size_t next_time_ = 0;
+  Generator generator_;          // generated: the next time is pending_
+  std::optional<double> pending_;
+  std::int64_t generated_ = 0;  // generated times passed
   Missed missed_ = Missed::Late;
   bool periodic() const { return interval_ > 0; }
 };

@@ -33,12 +33,23 @@ const std::string& StageRunner::stage_name() const {
   return done() ? finished : stages_[index_].name;
 }
 
-double StageRunner::stage_length(std::size_t k) const {
-  const StageDef& s = stages_[k];
+double planned_length(const StageDef& s) {
   if (s.kinetic_energy_below && s.max_duration) return *s.max_duration;
   if (s.duration) return *s.duration;
   return s.max_duration.value_or(0.0);
 }
+
+double planned_discharge_duration(const std::vector<StageDef>& stages) {
+  const auto opening = std::find_if(stages.begin(), stages.end(),
+                                    [](const StageDef& s) { return s.open_orifice; });
+  double t = 0;
+  for (auto it = opening == stages.end() ? stages.begin() : opening; it != stages.end(); ++it) {
+    t += planned_length(*it);
+  }
+  return t;
+}
+
+double StageRunner::stage_length(std::size_t k) const { return planned_length(stages_[k]); }
 
 double StageRunner::planned_duration() const {
   double t = 0;

@@ -21,6 +21,13 @@ struct StageRunnerState {
   std::int64_t next_check_step = 0;
 };
 
+// A stage's planned length: its duration, or for an `until` stage its max_duration.
+double planned_length(const StageDef& stage);
+// The longest the discharge clock can run: the planned lengths of the stages from the first
+// that opens the orifice on (all of them when none does: the discharge clock is then the time
+// since the start).
+double planned_discharge_duration(const std::vector<StageDef>& stages);
+
 class StageRunner {
  public:
   StageRunner(Simulation& sim, std::vector<StageDef> stages);

@@ -92,9 +92,16 @@ struct AveragingSettings {
   int azimuthal_samples = 16;
   bool symmetric_two_point = false;  // the paper's average of the two points theta = 0, pi
   FieldSelection fields;
-  // The discharge times of the frames, ascending, without duplicates; none = no averaging
-  // [sqrt(d/g)].
+  // The discharge times of the frames, ascending, without duplicates [sqrt(d/g)].
   std::vector<double> times;
+  // Frames also at every multiple of this discharge-time interval, 0, every, 2 every, ..., up
+  // to the end of the discharge (merged with `times`: a time in both is one frame; windows
+  // reaching before the opening or past the end are cut and flagged, as for `times`). 0 =
+  // none; when given, > 0 and at least the time step [sqrt(d/g)].
+  double every = 0;
+
+  // Whether the run computes any frame (neither times nor every: no averaging).
+  bool wants_frames() const { return !times.empty() || every > 0; }
 
   bool operator==(const AveragingSettings&) const = default;
 };

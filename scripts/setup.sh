@@ -23,3 +23,8 @@ if ! command -v npm >/dev/null 2>&1; then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends nodejs npm
 fi
+# The dashboard's charting library (uPlot), served by hopper serve from web_static/node_modules.
+web="$(cd "$(dirname "$0")/../web_static" && pwd)"
+if [ ! -f "$web/node_modules/uplot/dist/uPlot.iife.min.js" ]; then
+  (cd "$web" && npm ci --no-audit --no-fund)
+fi

@@ -2,7 +2,9 @@
 
 #include <httplib.h>
 
+#include <algorithm>
 #include <array>
+#include <charconv>
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
@@ -14,7 +16,10 @@
 #include <shared_mutex>
 #include <thread>
 
+#include "analysis/discharge.hpp"
+#include "io/scene_json.hpp"
 #include "render/run_renders.hpp"
+#include "run/probe.hpp"
 #include "server/render_worker.hpp"
 #include "server/static_files.hpp"
 
@@ -47,6 +52,10 @@ httplib::Server::Handler guarded(httplib::Server::Handler h) {
       send_error(res, 400, e.what());
     } catch (const RenderInputError& e) {
       send_error(res, 404, e.what());
+    } catch (const ProbeNoFields& e) {
+      send_error(res, 404, e.what());
+    } catch (const ProbeParameterError& e) {
+      send_error(res, 400, e.what());
     } catch (const json::exception& e) {
       // A request body of an unexpected shape that got past the checks.
       send_error(res, 400, e.what());
@@ -68,6 +77,22 @@ std::optional<double> time_param(const Request& req) {
   }
   return t;
 }
+
+// ?from=BYTES: a byte offset into series.csv (0 when absent).
+std::uint64_t offset_param(const Request& req) {
+  if (!req.has_param("from")) return 0;
+  const std::string v = req.get_param_value("from");
+  std::uint64_t x = 0;
+  const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+  if (v.empty() || ec != std::errc() || end != v.data() + v.size()) {
+    throw ServiceError(400, "from: must be a byte offset (a whole number >= 0, an earlier "
+                            "answer's next), got " + json(v).dump());
+  }
+  return x;
+}
+
+// A number or NaN as JSON (NaN as null).
+json number_or_null(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
 // Streams a file from an open descriptor, 64 KiB at a time: nothing big is held in memory, and
 // the descriptor stays valid should the file be replaced or its run deleted meanwhile.
@@ -158,14 +183,17 @@ void HttpServer::Impl::render_file(const Request& req, Response& res, RenderWork
                                    const std::string& kind, const std::string& content_type) {
   std::shared_ptr<Run> run = runs.get(req.matches[1]);
   const std::optional<double> t = time_param(req);
-  std::future<std::string> done = render.submit(run, what, kind, t);
+  std::future<RenderedFile> done = render.submit(run, what, kind, t);
   if (done.wait_for(std::chrono::duration<double>(opt.render_timeout)) !=
       std::future_status::ready) {
     throw ServiceError(503, "still rendering " + kind + " of run " + run->id + "; try again");
   }
   fs::path path;
+  PlotFrame frame;
   try {
-    path = done.get();  // rethrows RenderInputError: 404
+    RenderedFile made = done.get();  // rethrows RenderInputError: 404
+    path = made.path;
+    frame = made.frame;
   } catch (const RenderInputError&) {
     throw;
   } catch (const ServiceError&) {
@@ -181,6 +209,21 @@ void HttpServer::Impl::render_file(const Request& req, Response& res, RenderWork
   if (run->deleted) throw ServiceError(404, "run " + run->id + " was deleted");
   if (!is_inside(path, run->dir)) throw ServiceError(500, "a rendered file outside its run");
   res.set_header("X-Hopper-File", path.lexically_relative(run->dir).generic_string());
+  if (frame.width > 0) {
+    // A field image's pixel map, for a click on it: pixel (column, row) from the top left is
+    // at x = center_x + (column + 0.5 - width / 2) world_per_pixel, z = center_z + (height / 2
+    // - row - 0.5) world_per_pixel; r = |x| (the image is mirrored about the axis).
+    res.set_header("X-Hopper-Plot-Frame", json({{"width", frame.width},
+                                                {"height", frame.height},
+                                                {"x_min", frame.x_min},
+                                                {"x_max", frame.x_max},
+                                                {"z_min", frame.z_min},
+                                                {"z_max", frame.z_max},
+                                                {"center_x", frame.center_x},
+                                                {"center_z", frame.center_z},
+                                                {"world_per_pixel", frame.world_per_pixel}})
+                                              .dump());
+  }
   serve_file(res, path, content_type,
              what == RenderWorker::What::Image
                  ? "inline; filename=\"" + run->id + "-" + path.filename().string() + "\""
@@ -318,6 +361,137 @@ void HttpServer::Impl::routes() {
              send_json(res, 200, out);
            }));
 
+  // The fields at the grid point nearest (r, z) in every stored frame (run/probe.hpp).
+  http.Get(R"(/api/runs/([^/]+)/probe)", guarded([this](const Request& req, Response& res) {
+             std::shared_ptr<Run> run = runs.get(req.matches[1]);
+             double at[2] = {0, 0};
+             const char* names[2] = {"r", "z"};
+             for (int k = 0; k < 2; ++k) {
+               if (!req.has_param(names[k])) {
+                 throw ProbeParameterError(names[k], "required (a number [d]: ?r=R&z=Z)");
+               }
+               at[k] = parse_probe_coordinate(names[k], req.get_param_value(names[k]));
+             }
+             std::shared_lock<std::shared_mutex> files(run->files_mutex);
+             if (run->deleted) throw ServiceError(404, "run " + run->id + " was deleted");
+             send_json(res, 200, probe_run(run->dir, at[0], at[1]));
+           }));
+
+  // series.csv as JSON columns from a byte offset on: a poller asks for what is new only
+  // (?from= the last answer's next). ?columns=a,b: only those.
+  http.Get(R"(/api/runs/([^/]+)/series)", guarded([this](const Request& req, Response& res) {
+             std::shared_ptr<Run> run = runs.get(req.matches[1]);
+             const std::uint64_t from = offset_param(req);
+             std::shared_lock<std::shared_mutex> files(run->files_mutex);
+             if (run->deleted) throw ServiceError(404, "run " + run->id + " was deleted");
+             const fs::path path = fs::path(run->dir) / "series.csv";
+             if (!fs::exists(path)) throw ServiceError(404, "no series.csv (yet)");
+             SeriesChunk c;
+             try {
+               c = read_series_chunk(path.string(), from);
+             } catch (const std::invalid_argument& e) {
+               throw ServiceError(400, e.what());
+             }
+             std::vector<std::string> wanted = c.columns;
+             if (req.has_param("columns")) {
+               wanted.clear();
+               const std::string list = req.get_param_value("columns");
+               for (std::size_t start = 0; start <= list.size();) {
+                 const std::size_t comma = std::min(list.find(',', start), list.size());
+                 const std::string name = list.substr(start, comma - start);
+                 if (std::find(c.columns.begin(), c.columns.end(), name) == c.columns.end()) {
+                   throw ServiceError(400, "columns: series.csv has no column " +
+                                               json(name).dump());
+                 }
+                 wanted.push_back(name);
+                 start = comma + 1;
+               }
+             }
+             json data = json::object();
+             for (const std::string& name : wanted) {
+               const auto k = static_cast<std::size_t>(
+                   std::find(c.columns.begin(), c.columns.end(), name) - c.columns.begin());
+               data[name] = c.data[k];
+             }
+             send_json(res, 200,
+                       {{"columns", wanted},
+                        {"from", c.from},
+                        {"next", c.next},
+                        {"rows", c.rows},
+                        {"more", c.more},
+                        {"data", data}});
+           }));
+
+  // The discharge rate fitted over 10-60 % discharged and Beverloo's prediction
+  // (analysis/discharge.hpp, the one definition hopper sweep uses too), from the whole series.
+  http.Get(R"(/api/runs/([^/]+)/discharge)", guarded([this](const Request& req, Response& res) {
+             std::shared_ptr<Run> run = runs.get(req.matches[1]);
+             const RunStatus st = run->status();
+             std::shared_lock<std::shared_mutex> files(run->files_mutex);
+             if (run->deleted) throw ServiceError(404, "run " + run->id + " was deleted");
+             const fs::path path = fs::path(run->dir) / "series.csv";
+             if (!fs::exists(path)) throw ServiceError(404, "no series.csv (yet)");
+             const Scene scene = read_run_scene(run->dir);
+             const std::vector<SeriesRow> rows = read_series(path.string());
+             std::vector<DischargePoint> points;
+             points.reserve(rows.size());
+             for (const SeriesRow& r : rows) {
+               points.push_back({r.time, static_cast<double>(r.discharged)});
+             }
+             const double initial =
+                 rows.empty() ? 0.0
+                              : static_cast<double>(rows.front().particles +
+                                                    rows.front().discharged);
+             double bulk = NAN;
+             if (st.extra.contains("packing")) {
+               bulk = st.extra["packing"].value("bulk_density", static_cast<double>(NAN));
+             }
+             const DischargeSummary d = summarize_discharge(scene, points, initial, bulk);
+             // The stage that opens the orifice (the discharge clock's start).
+             int opening = -1;
+             for (std::size_t k = 0; k < scene.stages.size(); ++k) {
+               if (scene.stages[k].open_orifice) {
+                 opening = static_cast<int>(k);
+                 break;
+               }
+             }
+             double opened_at = NAN;
+             for (const SeriesRow& r : rows) {
+               if (opening >= 0 && r.stage >= opening) {
+                 opened_at = r.time - r.discharge_time;
+                 break;
+               }
+             }
+             json fit = {{"reached", d.fit.reached},
+                         {"rate", number_or_null(d.fit.rate)},
+                         {"from", DischargeSummary::kFrom},
+                         {"to", DischargeSummary::kTo},
+                         {"points", d.fit.points}};
+             if (d.fit.reached) {
+               fit["t_begin"] = d.fit.t_begin;
+               fit["t_end"] = d.fit.t_end;
+               fit["mean_time"] = d.fit.mean_time;
+               fit["mean_discharged"] = d.fit.mean_discharged;
+             }
+             json beverloo = {{"rate", number_or_null(d.beverloo)},
+                              {"C", DischargeSummary::kC},
+                              {"k", DischargeSummary::kK},
+                              {"bulk_density", number_or_null(bulk)}};
+             if (scene.hopper) beverloo["orifice_diameter"] = scene.hopper->orifice_diameter;
+             if (d.sizes) {
+               beverloo["mean_diameter"] = d.sizes->mean_diameter;
+               beverloo["mean_mass"] = d.sizes->mean_mass;
+             }
+             send_json(res, 200,
+                       {{"initial", initial},
+                        {"rows", rows.size()},
+                        {"opening_stage", opening},
+                        {"opened_at", number_or_null(opened_at)},
+                        {"gravity", scene.gravity},
+                        {"fit", fit},
+                        {"beverloo", beverloo}});
+           }));
+
   http.Get(R"(/api/runs/([^/]+)/images/([^/]+)\.png)",
            guarded([this](const Request& req, Response& res) {
              const std::string kind = req.matches[2];
@@ -349,11 +523,17 @@ void HttpServer::Impl::routes() {
                         ext == ".json" ? std::string() : attachment(*run, name));
            }));
 
-  http.Get(R"(/|/index\.html|/app\.js|/style\.css)",
+  http.Get(R"(/|/index\.html|/app\.js|/plots\.js|/style\.css|/vendor/uPlot\.iife\.min\.js|/vendor/uPlot\.min\.css)",
            guarded([this](const Request& req, Response& res) {
              std::optional<StaticFile> f = read_static_file(opt.web_dir, req.path);
-             if (!f) throw ServiceError(404, "the dashboard's " + req.path + " is missing from " +
-                                                 opt.web_dir);
+             if (!f) {
+               throw ServiceError(404, "the dashboard's " + req.path + " is missing from " +
+                                           opt.web_dir +
+                                           (req.path.rfind("/vendor/", 0) == 0
+                                                ? " (install it: npm ci in web_static, as "
+                                                  "scripts/setup.sh does)"
+                                                : ""));
+             }
              res.set_header("Cache-Control", "no-cache");
              res.set_content(f->content, f->content_type);
            }));

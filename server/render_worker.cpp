@@ -13,15 +13,15 @@ RenderWorker::RenderWorker(std::size_t max_jobs) : max_jobs_(max_jobs) {
 
 RenderWorker::~RenderWorker() { stop(); }
 
-std::future<std::string> RenderWorker::submit(std::shared_ptr<Run> run, What what,
-                                              std::string kind, std::optional<double> t) {
+std::future<RenderedFile> RenderWorker::submit(std::shared_ptr<Run> run, What what,
+                                               std::string kind, std::optional<double> t) {
   std::lock_guard<std::mutex> lock(m_);
   if (stopping_) throw ServiceError(503, "the service is shutting down");
   if (jobs_.size() >= max_jobs_) {
     throw ServiceError(503, std::to_string(jobs_.size()) + " render jobs are waiting; try again");
   }
   jobs_.push_back(Job{std::move(run), what, std::move(kind), t, {}});
-  std::future<std::string> f = jobs_.back().done.get_future();
+  std::future<RenderedFile> f = jobs_.back().done.get_future();
   cv_.notify_one();
   return f;
 }
@@ -49,8 +49,11 @@ void RenderWorker::loop() {
       if (job.run->deleted || !std::filesystem::is_directory(job.run->dir)) {
         throw RenderInputError("run " + job.run->id + " was deleted");
       }
-      job.done.set_value(job.what == What::Image ? ensure_run_image(job.run->dir, job.kind, job.t)
-                                                 : ensure_run_vtu(job.run->dir, job.kind, job.t));
+      RenderedFile made;
+      made.path = job.what == What::Image
+                      ? ensure_run_image(job.run->dir, job.kind, job.t, &made.frame)
+                      : ensure_run_vtu(job.run->dir, job.kind, job.t);
+      job.done.set_value(std::move(made));
     } catch (...) {
       job.done.set_exception(std::current_exception());
     }

@@ -15,9 +15,16 @@
 #include <string>
 #include <thread>
 
+#include "render/image.hpp"
 #include "server/run_manager.hpp"
 
 namespace hopper::server {
+
+// A file a job made or found: its path, and for a field image its pixel map (width 0 otherwise).
+struct RenderedFile {
+  std::string path;
+  PlotFrame frame;
+};
 
 class RenderWorker {
  public:
@@ -29,11 +36,11 @@ class RenderWorker {
   RenderWorker& operator=(const RenderWorker&) = delete;
 
   // Queues ensure_run_image(run->dir, kind, t) (What::Image) or ensure_run_vtu(run->dir, kind,
-  // t). The future gives the file's path, or throws what the render call threw
+  // t). The future gives the file (its path; for a field image its pixel map), or throws what the render call threw
   // (RenderInputError when the run has nothing to draw it from, or was deleted). Throws
   // ServiceError 503 when max_jobs are waiting or the worker has stopped.
-  std::future<std::string> submit(std::shared_ptr<Run> run, What what, std::string kind,
-                                  std::optional<double> t);
+  std::future<RenderedFile> submit(std::shared_ptr<Run> run, What what, std::string kind,
+                                   std::optional<double> t);
 
   // Finishes the job at hand; the waiting ones fail with ServiceError 503. Idempotent.
   void stop();
@@ -46,7 +53,7 @@ class RenderWorker {
     What what;
     std::string kind;
     std::optional<double> t;
-    std::promise<std::string> done;
+    std::promise<RenderedFile> done;
   };
   void loop();
 

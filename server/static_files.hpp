@@ -1,5 +1,7 @@
 // The dashboard's files (web_static/): a fixed list of names, so no request path is ever joined
-// to the directory. Read at each request, so an edit shows without a rebuild.
+// to the directory. Read at each request, so an edit shows without a rebuild. The charting
+// library (uPlot) is served from web_static/node_modules, where scripts/setup.sh installs it
+// with npm from web_static/package-lock.json.
 #pragma once
 
 #include <optional>

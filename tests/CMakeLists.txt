@@ -61,3 +61,9 @@ gtest_discover_tests(hopper_server_tests PROPERTIES LABELS unit ENVIRONMENT GOMP
 add_test(NAME browser COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh $<TARGET_FILE:hopper>)
 set_tests_properties(browser PROPERTIES LABELS browser TIMEOUT 400
   ENVIRONMENT GOMP_SPINCOUNT=10000 ENVIRONMENT_MODIFICATION "DISPLAY=unset:")
+# The plots (web_static/plots.js): two runs through the service, each plot following the running
+# one, the movie, a probe click, the comparison; saves out/dashboard-plots.png.
+add_test(NAME browser_plots COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh
+  $<TARGET_FILE:hopper> plots.test.mjs)
+set_tests_properties(browser_plots PROPERTIES LABELS browser TIMEOUT 500
+  ENVIRONMENT GOMP_SPINCOUNT=10000 ENVIRONMENT_MODIFICATION "DISPLAY=unset:")

@@ -1,6 +1,8 @@
 // The hopper dashboard: runs with their state and progress (polled), a form to start a run from
-// a preset with a few overrides, and per run the rendered images over discharge time and its
-// files. Plain JS against the service's API (SPEC.md "HTTP API"); text is always set as text.
+// a preset with a few overrides, and per run the rendered images over discharge time (a movie
+// with Play; a click on a field image probes the fields there) and its files. The plots are
+// plots.js's. Plain JS against the service's API (SPEC.md "HTTP API"); text is always set as
+// text.
 'use strict';
 
 const $ = (id) => document.getElementById(id);
@@ -16,6 +18,7 @@ let kindSource = {};
 const FILES = ['scene.json', 'status.json', 'series.csv', 'snapshots.h5', 'fields.h5'];
 const POLL_RUNS_MS = 1000;
 const POLL_FRAMES_MS = 2500;
+const MOVIE_STEP_MS = 700;  // the least time a movie shows each image
 
 let presets = [];
 let selected = null;      // id of the run shown in the detail panel
@@ -23,6 +26,9 @@ let frames = null;        // its /frames answer
 let followLatest = true;  // the slider stays at the newest time as times arrive
 let imageUrl = null;      // what the image shows (or is loading)
 let imageBusy = false;
+let imageFrame = null;    // a field image's pixel map (X-Hopper-Plot-Frame), for clicks
+let probePoint = null;    // the world point {x, z} probed, marked on field images
+let playing = false;      // the slider steps through the times by itself
 
 async function api(path, options = {}) {
   const res = await fetch(path, options);
@@ -140,6 +146,14 @@ function runItem(run) {
     const bar = el('div', 'bar');
     bar.append(el('div', 'fill'));
     const buttons = el('div', 'buttons');
+    const compare = el('label', 'compare');
+    const box = el('input');
+    box.type = 'checkbox';
+    box.className = 'compare-box';
+    box.addEventListener('click', (ev) => ev.stopPropagation());
+    box.addEventListener('change', () => Plots.setCompared(run.id, box.checked));
+    compare.addEventListener('click', (ev) => ev.stopPropagation());
+    compare.append(box, document.createTextNode('compare'));
     for (const action of ['pause', 'resume', 'stop', 'delete']) {
       const b = el('button', `btn-${action}`, action[0].toUpperCase() + action.slice(1));
       b.type = 'button';
@@ -150,6 +164,7 @@ function runItem(run) {
       });
       buttons.append(b);
     }
+    buttons.append(compare);
     li.append(head, bar, el('div', 'run-meta'), el('div', 'error'), buttons);
     li.addEventListener('click', () => select(run.id));
   }
@@ -186,6 +201,7 @@ async function refreshRuns() {
     $('health').className = 'health bad';
     return;
   }
+  Plots.onRuns(list);
   const ul = $('runs');
   const items = list.map(runItem);
   ul.replaceChildren(...items);
@@ -199,6 +215,7 @@ async function refreshRuns() {
     if (!run) {
       selected = null;
       $('detail').hidden = true;
+      Plots.select(null);
     } else {
       $('detail-status').textContent =
           `${run.state} · stage ${run.stage || '–'} · t = ${fmt(run.time)} · ` +
@@ -230,9 +247,13 @@ function select(id) {
     frames = null;
     followLatest = true;
     imageUrl = null;
+    imageFrame = null;
+    probePoint = null;
+    $('probe-marker').hidden = true;
     $('image').removeAttribute('src');
     $('image-note').textContent = '';
   }
+  Plots.select(id);
   $('detail').hidden = false;
   $('detail-title').textContent = `Run ${id}`;
   for (const li of document.querySelectorAll('#runs li')) {
@@ -313,6 +334,7 @@ async function loadFrames() {
   }
   if (id !== selected) return;
   frames = f;
+  Plots.onFrames(id, f);
   const kindSel = $('kind');
   if (kindSel.options.length === 0 && Object.keys(kindSource).length > 0) {
     for (const k of Object.keys(kindSource)) kindSel.append(new Option(k.replace(/_/g, ' '), k));
@@ -345,10 +367,18 @@ async function showImage() {
       try { msg = (await res.json()).error; } catch (e) { /* not JSON */ }
       throw new Error(msg);
     }
+    const header = res.headers.get('X-Hopper-Plot-Frame');
     const blob = await res.blob();
     const img = $('image');
     if (img.src.startsWith('blob:')) URL.revokeObjectURL(img.src);
-    img.src = URL.createObjectURL(blob);
+    await new Promise((ok) => {
+      img.onload = ok;
+      img.onerror = ok;
+      img.src = URL.createObjectURL(blob);
+    });
+    imageFrame = header ? JSON.parse(header) : null;
+    img.classList.toggle('clickable', imageFrame !== null);
+    placeMarker();
     $('image-note').textContent =
         `${kind.replace(/_/g, ' ')} at discharge time ${t === null ? '(scene settings)' : fmt(t, 3)}`;
   } catch (e) {
@@ -361,6 +391,69 @@ async function showImage() {
   const now = `/api/runs/${selected}/images/${$('kind').value}.png` +
       (currentTime() === null ? '' : `?t=${currentTime()}`);
   if (now !== imageUrl) showImage();
+}
+
+// ---- the probe: a click on a field image ----
+
+// The world point (x, z) [d] at a click on the image, by the inverse of its pixel map.
+function worldAt(ev) {
+  const img = $('image');
+  const f = imageFrame;
+  const col = ev.offsetX * img.naturalWidth / img.clientWidth;
+  const row = ev.offsetY * img.naturalHeight / img.clientHeight;
+  return {
+    x: f.center_x + (col - f.width / 2) * f.world_per_pixel,
+    z: f.center_z + (f.height / 2 - row) * f.world_per_pixel,
+  };
+}
+
+function placeMarker() {
+  const m = $('probe-marker');
+  const img = $('image');
+  if (!probePoint || !imageFrame || !img.naturalWidth) {
+    m.hidden = true;
+    return;
+  }
+  const f = imageFrame;
+  const col = f.width / 2 + (probePoint.x - f.center_x) / f.world_per_pixel;
+  const row = f.height / 2 - (probePoint.z - f.center_z) / f.world_per_pixel;
+  m.style.left = `${col * img.clientWidth / img.naturalWidth}px`;
+  m.style.top = `${row * img.clientHeight / img.naturalHeight}px`;
+  m.hidden = false;
+}
+
+function probeClick(ev) {
+  if (!selected || !imageFrame) return;
+  probePoint = worldAt(ev);
+  placeMarker();
+  // The image is mirrored about the axis: r = |x|.
+  Plots.probeAt(selected, Math.abs(probePoint.x), probePoint.z);
+}
+
+// ---- the movie: the slider steps by itself, then follows the newest time ----
+
+function movieStep() {
+  if (!playing || imageBusy || !frames) return;
+  const slider = $('slider');
+  if (Number(slider.value) < Number(slider.max)) {
+    slider.value = String(Number(slider.value) + 1);
+    followLatest = Number(slider.value) === Number(slider.max);
+    updateSlider();
+    updateFiles();
+    showImage();
+  }
+}
+
+function setPlaying(on) {
+  playing = on;
+  $('play').textContent = on ? 'Pause movie' : 'Play';
+  if (on && Number($('slider').value) === Number($('slider').max)) {
+    $('slider').value = '0';  // from the first time
+    followLatest = false;
+    updateSlider();
+    updateFiles();
+    showImage();
+  }
 }
 
 // ---- wiring ----
@@ -380,6 +473,10 @@ function init() {
     updateFiles();
     showImage();
   });
+  $('image').addEventListener('click', probeClick);
+  $('play').addEventListener('click', () => setPlaying(!playing));
+  window.addEventListener('resize', placeMarker);
+  setInterval(movieStep, MOVIE_STEP_MS);
   loadPresets().catch((e) => { $('form-error').textContent = `presets: ${e.message}`; });
   api('/api/image_kinds').then((kinds) => {
     kindSource = Object.fromEntries(kinds.map((k) => [k.name, k.drawn_from]));

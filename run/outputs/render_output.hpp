@@ -19,7 +19,7 @@ class RenderOutput : public Output {
   // thread had not drawn when the checkpoint was taken (from the stored snapshot and frame of
   // each time passed: the same input, the same pixels).
   RenderOutput(const std::string& run_dir, SnapshotWriter& store, RenderQueue& queue,
-               const Checkpoint* from);
+               double time_step, const Checkpoint* from);
   void step(StepContext& ctx) override;
   void finish(bool stopped, const std::function<void()>& publish) override;
   void status(RunStatus& st) const override;

@@ -17,6 +17,7 @@ SeriesRow series_row(const Simulation& sim, const StageRunner& runner) {
   r.potential_energy = e.potential;
   r.elastic_energy = e.elastic;
   r.contacts = sim.contact_count();
+  for (double m : sim.particles().mass) r.mass += m;
   return r;
 }
 

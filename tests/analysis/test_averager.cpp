@@ -12,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -110,7 +111,7 @@ struct Recorder {
 // ---- the sample grids ---------------------------------------------------------------------
 
 TEST(AveragerPlan, WindowGridsAndTheirUnion) {
-  const SamplePlan p({2, 1, 1}, coarse(0.5, 0.1));
+  SamplePlan p({2, 1, 1}, coarse(0.5, 0.1));
   ASSERT_EQ(p.frames(), 2u);  // sorted, the duplicate once
   EXPECT_EQ(p.frame_times()[0], 1);
   EXPECT_EQ(p.half_count(), 5);
@@ -137,6 +138,56 @@ TEST(AveragerPlan, WindowGridsAndTheirUnion) {
   EXPECT_GT(gauss.half_count(), 5);
 
   EXPECT_THROW(SamplePlan({-1}, coarse(0.5, 0.1)), std::invalid_argument);
+}
+
+// averaging.every: the multiples of the interval from 0 up to `until`, merged with the listed
+// times (a time in both is one frame, flagged as listed).
+TEST(AveragerPlan, EveryMergesWithTheListedTimes) {
+  SamplePlan p({2.5, 1, 3}, coarse(0, 0.1), 1, 3.2);
+  ASSERT_TRUE(p.bounded());
+  EXPECT_EQ(p.frames(), 5u);
+  EXPECT_EQ(p.frame_times(), (std::vector<double>{0, 1, 2, 2.5, 3}));
+  EXPECT_EQ(p.targets(), (std::vector<double>{0, 1, 2, 2.5, 3}));  // L_t = 0: T itself
+  std::vector<bool> listed;
+  for (std::size_t f = 0; p.frame(f) != nullptr; ++f) listed.push_back(p.frame(f)->listed);
+  EXPECT_EQ(listed, (std::vector<bool>{false, true, false, true, true}));
+  // A time the accumulated multiples miss by rounding is still one frame (0.1 * 3 != 0.3).
+  const SamplePlan q({0.3}, coarse(0, 0.1), 0.1, 0.45);
+  EXPECT_EQ(q.frames(), 5u);
+  EXPECT_EQ(q.frame_times().size(), 5u);
+  // until bounds the multiples (within 1e-9), not the listed times.
+  EXPECT_EQ(SamplePlan({7}, coarse(0, 0.1), 2, 4).frame_times(), (std::vector<double>{0, 2, 4, 7}));
+  EXPECT_EQ(SamplePlan({}, coarse(0, 0.1), 2, 4 - 1e-12).frames(), 3u);
+  EXPECT_EQ(SamplePlan({}, coarse(0, 0.1), 2, -1).frames(), 0u);
+  // A count beyond any run (until / every > 1e15) saturates rather than overflows.
+  EXPECT_EQ(SamplePlan({}, coarse(0, 0.1), 1e-3, 1e300).frames(),
+            std::numeric_limits<std::size_t>::max());
+  // Windows: the grid of every frame, the shared times once.
+  const SamplePlan w({}, coarse(0.5, 0.1), 1, 2);  // 0 (>= 0 only), 1, 2: 6 + 11 + 11 - 2
+  EXPECT_EQ(w.targets().size(), 26u);
+  EXPECT_EQ(w.targets().front(), 0.0);
+  EXPECT_NEAR(w.targets().back(), 2.5, 1e-12);
+  EXPECT_THROW(SamplePlan({}, coarse(0, 0.1), -1), std::invalid_argument);
+  EXPECT_THROW(SamplePlan({}, coarse(0, 0.1), 1).frames(), std::logic_error);  // unbounded
+}
+
+// An unbounded plan (a run that does not know how long its discharge lasts) is made as it is
+// read: over 10,000 frames it holds the frames of the open windows only.
+TEST(AveragerPlan, AnUnboundedPlanHoldsOnlyItsOpenWindows) {
+  SamplePlan p({}, coarse(0.5, 0.1), 0.3);  // windows of 1.0 every 0.3: 4 open at a time
+  ASSERT_FALSE(p.bounded());
+  std::size_t most = 0, count = 0;
+  double last = -1;
+  for (std::optional<double> t = p.next_target(-INFINITY); t && *t < 2500;
+       t = p.next_target(*t)) {
+    ASSERT_GT(*t, last + 0.05);  // ascending, each grid time once (the grid step is 0.1)
+    ASSERT_NEAR(*t * 10, std::round(*t * 10), 1e-6) << *t;
+    last = *t;
+    ++count;
+    most = std::max(most, p.cached_frames());
+  }
+  EXPECT_EQ(count, 25000u);  // 0, 0.1, ..., 2499.9
+  EXPECT_LE(most, 7u);
 }
 
 TEST(AveragerPlan, ReplayPicksTheNearestStoredSnapshot) {
@@ -201,6 +252,71 @@ TEST(AveragerThread, MemoryStaysBoundedOverALongRun) {
   // A window of 11 grid times; the samples between them are never kept.
   EXPECT_LE(most_held.load(), 12u);
   EXPECT_GT(most_held.load(), 0u);
+}
+
+// Frames every 0.2 (and at 0.5 and 0.7) over 20 time units: 103 frames in order, each as soon as
+// its window is complete, the first and last windows cut; memory bounded throughout.
+TEST(AveragerThread, EveryGivesFramesToTheEndWithBoundedMemory) {
+  Recorder rec;
+  AveragerOptions o = rec.options(coarse(0.2, 0.1), {0.7, 0.5});
+  o.every = 0.2;
+  o.until = 20;
+  o.match_tolerance = 0.01;
+  std::atomic<std::size_t> most_held{0}, most_cached{0};
+  std::atomic<Averager*> self{nullptr};
+  o.before_sample = [&](const Snapshot& s) {
+    rec.last_sample = s.discharge_time;
+    if (Averager* av = self.load()) {
+      const AveragerStatus st = av->status();
+      most_held = std::max<std::size_t>(most_held, st.held);
+      most_cached = std::max<std::size_t>(most_cached, st.frames_cached);
+    }
+  };
+  Averager a(std::move(o));
+  self = &a;
+  EXPECT_EQ(a.status().frames_requested, 103);  // 101 multiples of 0.2 in [0, 20], 0.5, 0.7
+  for (double t : grid_times(0, 20, 0.05)) ASSERT_TRUE(a.push(sample_at(t)));
+  a.finish({}, 0.5, 20.0);
+  ASSERT_EQ(rec.frames.size(), 103u);
+  std::vector<double> expected;
+  for (int k = 0; k <= 100; ++k) {
+    expected.push_back(0.2 * k);
+    if (k == 2) expected.push_back(0.5);
+    if (k == 3) expected.push_back(0.7);
+  }
+  for (std::size_t f = 0; f < expected.size(); ++f) {
+    EXPECT_NEAR(rec.frames[f].requested_time, expected[f], 1e-9) << f;
+    EXPECT_EQ(rec.frames[f].complete, f != 0 && f + 1 != expected.size()) << f;
+    // Written when the sample at its window's end arrived (the last at the end of the run).
+    if (f + 1 < expected.size()) {
+      EXPECT_NEAR(rec.last_sample_at_frame[f], expected[f] + 0.2, 1e-9) << f;
+    }
+  }
+  const AveragerStatus st = a.status();
+  EXPECT_EQ(st.frames_written, 103);
+  EXPECT_EQ(st.frames_requested, 103);
+  EXPECT_EQ(st.frames_skipped, 0);
+  EXPECT_LE(most_held.load(), 6u);  // a window of 5 grid times, overlapping the next
+  EXPECT_LE(most_cached.load(), 6u);  // 0.4 .. 0.8 and the next: the listed ones among them
+}
+
+// Without until (a bound not known), the frames of every are asked for up to the end finish
+// is given, and status says how many there were once it has them all.
+TEST(AveragerThread, EveryWithoutABoundEndsAtTheEndOfTheDischarge) {
+  Recorder rec;
+  AveragerOptions o = rec.options(coarse(0, 0.1), {5});
+  o.every = 0.5;
+  o.match_tolerance = 0.0005;
+  Averager a(std::move(o));
+  EXPECT_EQ(a.status().frames_requested, 1);  // the listed time; the rest is not known yet
+  for (double t : grid_times(0, 2.3, 0.1)) ASSERT_TRUE(a.push(sample_at(t)));
+  a.finish({}, 0.5, 2.3);
+  ASSERT_EQ(rec.frames.size(), 5u);  // 0 .. 2.0; 5 got no sample
+  EXPECT_NEAR(rec.frames.back().requested_time, 2.0, 1e-12);
+  const AveragerStatus st = a.status();
+  EXPECT_EQ(st.frames_written, 5);
+  EXPECT_EQ(st.frames_skipped, 1);
+  EXPECT_EQ(st.frames_requested, 6);
 }
 
 TEST(AveragerThread, WindowsCutByTheEndAreFlaggedOrSkipped) {
@@ -414,6 +530,64 @@ TEST_F(AveragerRun, FramesAppearWithTheirTimesAndAttributes) {
   EXPECT_EQ(av["samples"], 23);
 }
 
+// averaging.every through a run: frames at 0, 0.5, ... 2.5 over the discharge of 2.7, merged
+// with times (1 is in both; 1.3 shares the sample grid), the first and last windows cut;
+// status.json counts them.
+TEST_F(AveragerRun, EveryGivesFramesThroughTheDischarge) {
+  json scene = hopper_scene({1, 1.3});
+  scene["averaging"]["every"] = 0.5;
+  const RunStatus st = run_in(dir_, scene);
+  ASSERT_EQ(st.state, RunState::Finished) << st.error;
+  const std::vector<FieldFrameInfo> frames = list_field_frames((dir_ / "fields.h5").string());
+  const std::vector<double> expected = {0, 0.5, 1, 1.3, 1.5, 2, 2.5};
+  ASSERT_EQ(frames.size(), expected.size());
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    EXPECT_NEAR(frames[f].discharge_time, expected[f], 1e-9) << f;
+    EXPECT_NEAR(frames[f].time, expected[f] + 0.5, 1e-9) << f;
+    EXPECT_EQ(frames[f].complete, f != 0 && f + 1 != frames.size()) << f;
+  }
+  // Every frame keeps SPEC.md's layout.
+  const StoredFieldFrame last = read_field_frame((dir_ / "fields.h5").string(), frames.back().key);
+  EXPECT_EQ(last.frame.density.size(), 55u);
+  EXPECT_EQ(last.frame.stress.size(), 55u * 9);
+  const RunStatus on_disk = read_status(dir_.string());
+  const json& av = on_disk.extra["averaging"];
+  EXPECT_EQ(av["frames_requested"], 7);
+  EXPECT_EQ(av["frames_written"], 7);
+  EXPECT_EQ(av["frames_skipped"], 0);
+  EXPECT_EQ(av["done"], true);
+  // The sample grid is the multiples of 0.1 from 0 to 2.7 (every grid coincides), once each.
+  EXPECT_EQ(av["samples"], 28);
+}
+
+// A discharge that ends on a condition: status.json counts the frames up to its max_duration
+// while it runs, and those up to its actual end once it has ended.
+TEST_F(AveragerRun, EveryWithAnUntilStageKeepsStatusTruthful) {
+  json scene = hopper_scene(json::array());
+  scene["averaging"]["every"] = 0.5;
+  scene["averaging"]["temporal_width"] = 0;
+  scene["stages"][1] = {{"name", "discharge"},
+                        {"open_orifice", true},
+                        {"until", {{"kinetic_energy_below", 1e9}}},
+                        {"min_duration", 1.2},
+                        {"max_duration", 500}};
+  RunOptions opt;
+  std::vector<int> requested;
+  opt.on_status = [&](const RunStatus& s) {
+    if (s.extra.contains("averaging")) requested.push_back(s.extra["averaging"]["frames_requested"]);
+  };
+  const RunStatus st = run_in(dir_, scene, opt);
+  ASSERT_EQ(st.state, RunState::Finished) << st.error;
+  EXPECT_NEAR(st.discharge_time, 1.2, 0.06);
+  ASSERT_FALSE(requested.empty());
+  EXPECT_EQ(requested.front(), 1001);  // 0 .. 500 every 0.5
+  const json& av = st.extra["averaging"];
+  EXPECT_EQ(av["frames_requested"], 3);  // 0, 0.5, 1
+  EXPECT_EQ(av["frames_written"], 3);
+  EXPECT_EQ(list_field_frames((dir_ / "fields.h5").string()).size(), 3u);
+  EXPECT_EQ(read_status(dir_.string()).extra["averaging"], av);
+}
+
 // The averager holds on to its first sample until the simulation has been seen waiting (so
 // that the test does not depend on which thread is faster), then takes 10 ms per sample.
 TEST_F(AveragerRun, ASlowAveragerMakesTheSimulationWaitAndStatusSaysSo) {
@@ -545,6 +719,29 @@ TEST_F(AveragerReplay, WithOtherSettings) {
   EXPECT_TRUE(f.frame.stress.empty());
   // The run's own fields.h5 is untouched.
   EXPECT_EQ(list_field_frames((run_dir_ / "fields.h5").string()).size(), 2u);
+}
+
+// hopper average honours averaging.every: up to the last stored snapshot (2.7), merged with
+// times.
+TEST_F(AveragerReplay, WithEvery) {
+  const fs::path out = here_.path() / "every";
+  const test::Process p =
+      average({run_dir_.string(), "--set", "averaging.every=1", "--set", "averaging.times=[1.5]",
+               "--set", "averaging.temporal_width=0", "--out", out.string()});
+  ASSERT_EQ(p.exit_code, 0) << p.err;
+  const std::vector<FieldFrameInfo> frames = list_field_frames((out / "fields.h5").string());
+  ASSERT_EQ(frames.size(), 4u);
+  const std::vector<double> expected = {0, 1, 1.5, 2};
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    EXPECT_NEAR(frames[f].discharge_time, expected[f], 1e-9) << f;
+    EXPECT_TRUE(frames[f].complete) << f;
+  }
+  // every alone, without times.
+  const fs::path only = here_.path() / "every_only";
+  const test::Process q = average({run_dir_.string(), "--set", "averaging.every=0.5", "--set",
+                                   "averaging.times=[]", "--out", only.string()});
+  ASSERT_EQ(q.exit_code, 0) << q.err;
+  EXPECT_EQ(list_field_frames((only / "fields.h5").string()).size(), 6u);  // 0 .. 2.5
 }
 
 TEST_F(AveragerReplay, BadSettingsNameTheKey) {

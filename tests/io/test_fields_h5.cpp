@@ -89,6 +89,56 @@ bool bits_equal(const std::vector<double>& a, const std::vector<double>& b) {
          (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0);
 }
 
+// One grid point across frames: every dataset's components there, bit for bit those of the
+// whole frame, for each frame in order (the second without stresses), and the read-only
+// selection of read_field_frame.
+TEST_F(FieldsH5, OnePointOfEveryFrame) {
+  const std::size_t nr = 5, nz = 7, ir = 3, iz = 4;
+  FieldsWriter w(path_, grid(nr, 0, 0.5), grid(nz, -1, 0.5), file_attributes());
+  const FieldFrame a = make_frame(1, nr, nz), b = make_frame(2, nr, nz, false);
+  w.append(a, frame_attributes(1.0 / 3.0, true));
+  w.append(b, frame_attributes(2.0 / 3.0, false));
+  const FieldPointSeries p = read_field_point(path_, ir, iz);
+  EXPECT_EQ(p.ir, ir);
+  EXPECT_EQ(p.iz, iz);
+  EXPECT_EQ(p.r, 1.5);
+  EXPECT_EQ(p.z, 1.0);
+  ASSERT_EQ(p.frames.size(), 2u);
+  EXPECT_EQ(p.frames[0].info.key, "000000");
+  EXPECT_EQ(p.frames[1].info.discharge_time, b.discharge_time);
+  EXPECT_EQ(p.frames[1].info.requested_time, 2.0 / 3.0);
+  EXPECT_FALSE(p.frames[1].info.complete);
+  const std::size_t at = iz * nr + ir;
+  const auto point_of = [&](const std::vector<double>& v, std::size_t c) {
+    return std::vector<double>(v.begin() + static_cast<std::ptrdiff_t>(at * c),
+                               v.begin() + static_cast<std::ptrdiff_t>((at + 1) * c));
+  };
+  for (std::size_t f = 0; f < 2; ++f) {
+    const FieldFrame& whole = f == 0 ? a : b;
+    const std::vector<FieldPointValues>& got = p.frames[f].fields;
+    ASSERT_EQ(got.size(), f == 0 ? 12u : 3u);
+    EXPECT_EQ(got[0].name, "density");
+    EXPECT_TRUE(bits_equal(got[0].values, point_of(whole.density, 1)));
+    EXPECT_EQ(got[1].name, "velocity");
+    EXPECT_TRUE(bits_equal(got[1].values, point_of(whole.velocity, 3)));
+    if (f == 0) {
+      EXPECT_EQ(got[4].name, "stress");
+      EXPECT_TRUE(bits_equal(got[4].values, point_of(whole.stress, 9)));
+      EXPECT_EQ(got[11].name, "couple_stress_wall");
+      EXPECT_TRUE(bits_equal(got[11].values, point_of(whole.couple_stress_wall, 9)));
+    }
+  }
+  EXPECT_THROW(read_field_point(path_, nr, 0), std::runtime_error);
+  EXPECT_THROW(read_field_point((dir_ / "none.h5").string(), 0, 0), std::runtime_error);
+
+  const FieldSelection density{true, false, false, false, false, false};
+  const StoredFieldFrame d = read_field_frame(path_, "000000", &density);
+  EXPECT_TRUE(bits_equal(d.frame.density, a.density));
+  EXPECT_TRUE(d.frame.velocity.empty());
+  EXPECT_TRUE(d.frame.stress_kinetic.empty());
+  EXPECT_FALSE(d.frame.present.velocity);
+}
+
 TEST_F(FieldsH5, RoundTripIsExact) {
   const std::size_t nr = 5, nz = 7;
   FieldsWriter w(path_, grid(nr, 0, 0.5), grid(nz, -1, 0.5), file_attributes());

@@ -188,6 +188,7 @@ TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
     r.potential_energy = -2.5e6 / 3;
     r.elastic_energy = 7.0 / 9;
     r.contacts = 70000 + k;
+    r.mass = 24000.0 / 3 - k;
     rows.push_back(r);
   }
   const std::string file = path("series.csv");
@@ -212,10 +213,10 @@ TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
   EXPECT_EQ(header.rfind(spec_prefix, 0), 0u) << header;
   EXPECT_EQ(header, spec_prefix +
                         ",discharge_time,rotational_energy,potential_energy,elastic_energy,"
-                        "contacts");
+                        "contacts,mass");
   EXPECT_EQ(header, kSeriesHeader);
   const std::size_t columns = split(header, ',').size();
-  EXPECT_EQ(columns, 13u);
+  EXPECT_EQ(columns, 14u);
 
   const auto near = [](double want, const std::string& got) {
     const double v = std::strtod(got.c_str(), nullptr);
@@ -237,6 +238,7 @@ TEST_F(RunFiles, SeriesHeaderAndRowsParseBack) {
     EXPECT_TRUE(near(r.potential_energy, c[10])) << c[10];
     EXPECT_TRUE(near(r.elastic_energy, c[11])) << c[11];
     EXPECT_EQ(std::strtoll(c[12].c_str(), nullptr, 10), r.contacts);
+    EXPECT_TRUE(near(r.mass, c[13])) << c[13];
   }
   EXPECT_FALSE(std::getline(text, line));
 }
@@ -255,6 +257,7 @@ TEST_F(RunFiles, SeriesReadsBackWhatWasWritten) {
       r.wall_force = Eigen::Vector3d(0.5, -1.0 / 3, -2500.25);
       r.discharge_time = r.time - 0.05;
       r.contacts = 6000 + k;
+      r.mass = 1843.5 - 0.7 * k;
       w.append(r);
     }
   }
@@ -268,6 +271,7 @@ TEST_F(RunFiles, SeriesReadsBackWhatWasWritten) {
   EXPECT_NEAR(rows[2].wall_force.y(), -1.0 / 3, 1e-9);
   EXPECT_NEAR(rows[3].discharge_time, rows[3].time - 0.05, 1e-9);
   EXPECT_EQ(rows[0].contacts, 6000);
+  EXPECT_NEAR(rows[3].mass, 1841.4, 1e-9);
   // The eight columns SPEC.md fixes are enough (discharge_time is then the time), and a last
   // line without its newline (a killed writer's) is left out.
   std::ofstream(path("short.csv"))
@@ -289,6 +293,54 @@ TEST_F(RunFiles, SeriesReadsBackWhatWasWritten) {
   EXPECT_NE(message_of([&] { read_series(path("nan.csv")); }).find("line 2"), std::string::npos);
 }
 
+// Rows from a byte offset (GET /api/runs/{id}/series): chunks of at most max_bytes chain by
+// `next` to every row once, a last line without its newline waits, a bad offset is refused.
+TEST_F(RunFiles, SeriesChunksFromAnOffset) {
+  const std::string file = path("series.csv");
+  SeriesWriter w(file);
+  for (int k = 0; k < 50; ++k) {
+    SeriesRow r;
+    r.time = 0.1 * k;
+    r.discharged = k;
+    r.mass = 100 - k;
+    w.append(r);
+  }
+  const SeriesChunk all = read_series_chunk(file, 0);
+  EXPECT_EQ(all.columns.size(), 14u);
+  EXPECT_EQ(all.columns[3], "discharged");
+  EXPECT_EQ(all.rows, 50u);
+  EXPECT_FALSE(all.more);
+  EXPECT_EQ(all.next, fs::file_size(file));
+  EXPECT_EQ(all.data[3][49], 49);
+  EXPECT_EQ(all.data[13][0], 100);
+  // Small chunks: each stops at a row's end, and together they are the whole.
+  std::vector<double> times;
+  std::uint64_t at = 0;
+  int calls = 0;
+  for (bool more = true; more; ++calls) {
+    const SeriesChunk c = read_series_chunk(file, at, 200);
+    for (double t : c.data[0]) times.push_back(t);
+    at = c.next;
+    more = c.more;
+  }
+  EXPECT_GT(calls, 5);
+  EXPECT_EQ(times, all.data[0]);
+  // A limit below one row still gives a row.
+  EXPECT_EQ(read_series_chunk(file, 0, 10).rows, 1u);
+  // Nothing new, then a half-written row waits for its newline.
+  EXPECT_EQ(read_series_chunk(file, at).rows, 0u);
+  w.close();
+  std::ofstream(file, std::ios::app) << "5.0,0,0,50,0,0,0,0,5.0,0,0,0,0";
+  const SeriesChunk half = read_series_chunk(file, at);
+  EXPECT_EQ(half.rows, 0u);
+  EXPECT_EQ(half.next, at);
+  std::ofstream(file, std::ios::app) << ",50\n";
+  EXPECT_EQ(read_series_chunk(file, at).rows, 1u);
+  EXPECT_THROW(read_series_chunk(file, at + 1), std::invalid_argument);
+  EXPECT_THROW(read_series_chunk(file, 3), std::invalid_argument);
+  EXPECT_THROW(read_series_chunk(file, fs::file_size(file) + 1), std::invalid_argument);
+}
+
 TEST_F(RunFiles, SeriesWriterMovesClosesAndReportsErrors) {
   SeriesWriter a(path("series.csv"));
   a.append(SeriesRow{});
@@ -299,8 +351,8 @@ TEST_F(RunFiles, SeriesWriterMovesClosesAndReportsErrors) {
   std::string msg = message_of([&] { b.append(SeriesRow{}); });
   EXPECT_NE(msg.find(path("series.csv")), std::string::npos) << msg;
   EXPECT_EQ(slurp(path("series.csv")), std::string(kSeriesHeader) +
-                                           "\n0,0,0,0,0,0,0,0,0,0,0,0,0\n"
-                                           "0,0,0,0,0,0,0,0,0,0,0,0,0\n");
+                                           "\n0,0,0,0,0,0,0,0,0,0,0,0,0,0\n"
+                                           "0,0,0,0,0,0,0,0,0,0,0,0,0,0\n");
 
   msg = message_of([&] { SeriesWriter bad(path("no_dir/series.csv")); });
   EXPECT_NE(msg.find(path("no_dir/series.csv")), std::string::npos) << msg;

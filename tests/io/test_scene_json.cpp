@@ -353,12 +353,33 @@ INSTANTIATE_TEST_SUITE_P(
         RangeCase{"averaging.azimuthal_samples=1", ""},
         RangeCase{"averaging.times=[1, -2]", "averaging.times.1"},
         RangeCase{"averaging.times=[0, 2.5]", ""}, RangeCase{"render.times=[-1]", "render.times.0"},
+        RangeCase{"averaging.every=0", "averaging.every"},
+        RangeCase{"averaging.every=-2", "averaging.every"},
+        RangeCase{"averaging.every=0.0005", "averaging.every"},  // below the time step 0.001
+        RangeCase{"averaging.every=0.001", ""}, RangeCase{"averaging.every=2", ""},
         RangeCase{"render.width=15", "render.width"},
         RangeCase{"render.height=8193", "render.height"}, RangeCase{"render.width=16", ""},
         RangeCase{"render.height=8192", ""}));
 
 // ---------------------------------------------------------------------------------------------
 // Hopper and walls
+
+// averaging.every: absent means none; given, it is read as is and kept in the resolved scene.
+TEST(SceneJson, AveragingEvery) {
+  const LoadedScene none = parse_scene(hopper_scene(), "");
+  EXPECT_EQ(none.scene.averaging.every, 0);
+  EXPECT_FALSE(none.scene.averaging.wants_frames());
+  EXPECT_FALSE(none.resolved["averaging"].contains("every"));
+  const LoadedScene every = parse_scene(with(hopper_scene(), {"averaging.every=2.5"}), "");
+  EXPECT_EQ(every.scene.averaging.every, 2.5);
+  EXPECT_TRUE(every.scene.averaging.times.empty());
+  EXPECT_TRUE(every.scene.averaging.wants_frames());
+  EXPECT_EQ(every.resolved["averaging"]["every"], 2.5);
+  // The resolved scene reads back to the same settings.
+  EXPECT_EQ(parse_scene(every.resolved, "").scene.averaging, every.scene.averaging);
+  expect_refused(with(hopper_scene(), {"time_step=0.01", "averaging.every=0.005"}),
+                 "averaging.every", "time step");
+}
 
 TEST(SceneJson, HopperExpandsIntoACylinderThenABottom) {
   json j = with(hopper_scene(), {"hopper.height=30", "hopper.wall_friction=0.4"});

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "analysis/averager.hpp"
@@ -42,6 +43,34 @@ TEST(Schedule, SamplesAtTheStepNearestEachGridTime) {
     EXPECT_LE(std::abs(taken[k] - p.targets()[k]), half) << k;
   }
   EXPECT_FALSE(clock.next().has_value());
+}
+
+// A generated trigger (the averaging's with averaging.every) fires at the same steps as one
+// given the whole list.
+TEST(Schedule, AGeneratedTriggerFiresAsTheList) {
+  AveragingSettings s;
+  s.temporal_width = 0.5;
+  s.sample_interval = 0.1;
+  s.times = {1.25};
+  s.every = 0.7;
+  const SamplePlan p(s, 4.0);
+  auto plan = std::make_shared<SamplePlan>(p);
+  Trigger list = Trigger::at(p.targets(), Clock::Discharge, Trigger::Missed::Drop);
+  Trigger made = Trigger::generated([plan](double x) { return plan->next_target(x); },
+                                    Clock::Discharge, Trigger::Missed::Drop);
+  const double dt = 0.001;
+  double t = 0;
+  int fired = 0;
+  for (int step = 0; step <= 5000; ++step) {
+    // The discharge clock starts at step 300.
+    const StepClock c = at_step(step, t, dt, 300, true);
+    const bool a = list.due(c), b = made.due(c);
+    ASSERT_EQ(a, b) << step;
+    fired += a;
+    t += dt;
+  }
+  EXPECT_GT(fired, 40);
+  EXPECT_FALSE(made.next().has_value());
 }
 
 // A periodic trigger whose interval is a whole number of steps fires exactly at the multiples
