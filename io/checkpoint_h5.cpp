@@ -5,6 +5,7 @@
 
 #include <H5Cpp.h>
 
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cstdlib>
@@ -203,7 +204,7 @@ void sync_path(const std::string& path, bool directory) {
 }
 
 // Test hook: HOPPER_TEST_CHECKPOINT_PAUSE_MS makes the writer wait that long half way through
-// each checkpoint (the simulation state written, the rest not), so that a test can kill the
+// each checkpoint (half of its bytes in checkpoint.h5.writing), so that a test can kill the
 // process in the middle of a checkpoint write.
 void test_pause() {
   static const long ms = [] {
@@ -227,32 +228,103 @@ double Checkpoint::number(const std::string& key) const {
   return it->second;
 }
 
+namespace {
+
+// The whole file made in memory (HDF5's core driver, no backing store): a checkpoint is written
+// whole, and a write that fails (a full disk) then fails in plain write(2), never inside HDF5,
+// whose close after a failed write crashed (HDF5 1.10, H5F__close).
+std::vector<unsigned char> checkpoint_image(const std::string& path, const Checkpoint& c) {
+  const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  H5Pset_fapl_core(fapl, 1 << 20, /*backing_store=*/0);
+  H5::FileAccPropList access(fapl);
+  H5Pclose(fapl);
+  // A name of its own: HDF5 refuses a second open file of the same name (two runs of the service
+  // checkpointing at once). Nothing is written under it.
+  static std::atomic<unsigned long> made{0};
+  const std::string name = path + ".in-memory-" + std::to_string(made++);
+  H5::H5File file(name, H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, access);
+  h5::write_int_attribute(file, "format", kFormat);
+  h5::write_string_attribute(file, "scene", c.scene);
+  write_sim(file, c.sim);
+  H5::Group ints = file.createGroup("integers");
+  for (const auto& [key, value] : c.integers) h5::write_int_attribute(ints, key.c_str(), value);
+  H5::Group nums = file.createGroup("numbers");
+  for (const auto& [key, value] : c.numbers) h5::write_double_attribute(nums, key.c_str(), value);
+  H5::Group samples = file.createGroup("samples");
+  for (std::size_t k = 0; k < c.samples.size(); ++k) {
+    write_snapshot_group(samples, h5::key_of(static_cast<int>(k)), *c.samples[k]);
+  }
+  ints.close();
+  nums.close();
+  samples.close();
+  file.flush(H5F_SCOPE_GLOBAL);
+  const ssize_t size = H5Fget_file_image(file.getId(), nullptr, 0);
+  if (size <= 0) throw H5::FileIException("H5Fget_file_image", "cannot size the file image");
+  std::vector<unsigned char> image(static_cast<std::size_t>(size));
+  if (H5Fget_file_image(file.getId(), image.data(), image.size()) != size) {
+    throw H5::FileIException("H5Fget_file_image", "cannot copy the file image");
+  }
+  file.close();
+  return image;
+}
+
+// What a failed write(2) means for the user.
+std::string write_error(int err) {
+  std::string m = std::strerror(err);
+  if (err == ENOSPC || err == EFBIG || err == EDQUOT) {
+    m += " (the disk is full, or a quota or file size limit is reached: make room, then "
+         "resume the run)";
+  }
+  return m;
+}
+
+}  // namespace
+
 void write_checkpoint(const std::string& path, const Checkpoint& c) {
   namespace fs = std::filesystem;
   h5::quiet();
-  const std::string writing = path + ".writing";
+  std::vector<unsigned char> image;
   try {
-    H5::H5File file(writing, H5F_ACC_TRUNC);
-    h5::write_int_attribute(file, "format", kFormat);
-    h5::write_string_attribute(file, "scene", c.scene);
-    write_sim(file, c.sim);
-    file.flush(H5F_SCOPE_GLOBAL);
-    test_pause();
-    H5::Group ints = file.createGroup("integers");
-    for (const auto& [key, value] : c.integers) h5::write_int_attribute(ints, key.c_str(), value);
-    H5::Group nums = file.createGroup("numbers");
-    for (const auto& [key, value] : c.numbers) h5::write_double_attribute(nums, key.c_str(), value);
-    H5::Group samples = file.createGroup("samples");
-    for (std::size_t k = 0; k < c.samples.size(); ++k) {
-      write_snapshot_group(samples, h5::key_of(static_cast<int>(k)), *c.samples[k]);
-    }
-    file.close();
+    image = checkpoint_image(path, c);
   } catch (const H5::Exception& e) {
+    fail(path, "cannot make the checkpoint: " + describe(e));
+  }
+  // Into PATH.writing, flushed to the disk, then renamed over PATH: a kill or a failure at any
+  // moment leaves the previous checkpoint whole.
+  const std::string writing = path + ".writing";
+  const int fd = ::open(writing.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) fail(path, "cannot write the checkpoint: " + write_error(errno));
+  const auto give_up = [&](int err) {
+    ::close(fd);
     std::error_code ec;
     fs::remove(writing, ec);
-    fail(path, "cannot write the checkpoint: " + describe(e));
+    fail(path, "cannot write the checkpoint: " + write_error(err));
+  };
+  std::size_t done = 0;
+  bool paused = false;
+  while (done < image.size()) {
+    // The test hook waits half way through.
+    const std::size_t half = image.size() / 2;
+    const std::size_t upto = !paused && done < half ? half : image.size();
+    const ssize_t n = ::write(fd, image.data() + done, upto - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      give_up(errno);
+      return;
+    }
+    done += static_cast<std::size_t>(n);
+    if (!paused && done >= half) {
+      paused = true;
+      test_pause();
+    }
   }
-  sync_path(writing, false);
+  if (::fsync(fd) != 0) give_up(errno);
+  if (::close(fd) != 0) {
+    const int err = errno;
+    std::error_code ec;
+    fs::remove(writing, ec);
+    fail(path, "cannot write the checkpoint: " + write_error(err));
+  }
   std::error_code ec;
   fs::rename(writing, path, ec);
   if (ec) fail(path, "cannot put the checkpoint in place: " + ec.message());

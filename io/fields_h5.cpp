@@ -226,6 +226,9 @@ void FieldsWriter::append(const FieldFrame& f, const FrameAttributes& at) {
     fields += a.name;
   }
 
+  std::uintmax_t raw = 0;
+  for (const Array& a : kArrays) raw += (f.*a.values).size() * sizeof(double);
+  h5::ensure_room(path_, raw + raw / 10 + (32u << 10));
   H5::H5File file = h5::open_file(path_, H5F_ACC_RDWR);
   try {
     H5::Group g = file.createGroup("/frames/" + key);

@@ -1,5 +1,9 @@
 #include "io/h5_util.hpp"
 
+#include <sys/resource.h>
+
+#include <cstdlib>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -66,11 +70,53 @@ std::string describe(const H5::Exception& e) {
 
 void quiet() { H5::Exception::dontPrint(); }
 
+std::chrono::milliseconds busy_wait() {
+  static const std::chrono::milliseconds wait = [] {
+    const char* v = std::getenv("HOPPER_TEST_BUSY_WAIT_MS");
+    const long ms = v ? std::strtol(v, nullptr, 10) : 0;
+    return std::chrono::milliseconds(ms > 0 ? ms : 10000);
+  }();
+  return wait;
+}
+
+namespace {
+std::string seconds_text(std::chrono::milliseconds ms) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", static_cast<double>(ms.count()) / 1000.0);
+  return buf;
+}
+}  // namespace
+
+void ensure_room(const std::string& path, std::uintmax_t bytes) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path p(path);
+  const std::uintmax_t now = fs::exists(p, ec) ? fs::file_size(p, ec) : 0;
+  rlimit lim{};
+  if (::getrlimit(RLIMIT_FSIZE, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY &&
+      now + bytes > static_cast<std::uintmax_t>(lim.rlim_cur)) {
+    fail(path, "the next write (about " + std::to_string(bytes) + " bytes onto " +
+                   std::to_string(now) + ") would pass this process's file size limit of " +
+                   std::to_string(lim.rlim_cur) + " bytes (ulimit -f), as good as a full disk for it: raise the limit or make " +
+                   "room, then resume the run (hopper resume)");
+  }
+  const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  const fs::space_info room = fs::space(dir, ec);
+  if (!ec && room.available < bytes + kMinFreeBytes) {
+    fail(path, "the disk holding it has " + std::to_string(room.available >> 20) +
+                   " MiB free, and the next write needs about " +
+                   std::to_string((bytes >> 20) + 1) + " MiB with a margin of " +
+                   std::to_string(kMinFreeBytes >> 20) + " MiB kept free: make room, then " +
+                   "resume the run (hopper resume)");
+  }
+}
+
 H5::H5File open_file(const std::string& path, unsigned flags) {
   const char* purpose = flags == H5F_ACC_RDONLY ? "reading" : "writing";
   if (!std::filesystem::exists(path))
     fail(path, std::string("cannot open for ") + purpose + ": no such file");
-  const auto deadline = std::chrono::steady_clock::now() + kBusyWait;
+  const auto wait = busy_wait();
+  const auto deadline = std::chrono::steady_clock::now() + wait;
   auto pause = std::chrono::milliseconds(1);
   for (;;) {
     try {
@@ -78,7 +124,12 @@ H5::H5File open_file(const std::string& path, unsigned flags) {
     } catch (const H5::Exception& e) {
       const bool busy = lock_contention();
       const std::string stack = error_stack();
-      if (!busy || std::chrono::steady_clock::now() > deadline) {
+      if (busy && std::chrono::steady_clock::now() > deadline) {
+        fail(path, std::string("cannot open for ") + purpose + ": another program has held it "
+                       "open for more than " + seconds_text(wait) + " s (a reader such as h5py: close it, or open it with "
+                       "h5py.File(path, 'r', locking=False))");
+      }
+      if (!busy) {
         fail(path, std::string("cannot open for ") + purpose + ": " +
                        (stack.empty() ? describe(e) : stack));
       }

@@ -7,14 +7,16 @@
 #include <H5Cpp.h>
 
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
 
 namespace hopper::h5 {
 
-// Longest wait for another open of a file (in this process or another) to release its lock.
-constexpr auto kBusyWait = std::chrono::seconds(10);
+// Longest wait for another open of a file (in this process or another) to release its lock:
+// 10 s (the fault tests shorten it with HOPPER_TEST_BUSY_WAIT_MS).
+std::chrono::milliseconds busy_wait();
 
 [[noreturn]] void fail(const std::string& path, const std::string& what);
 
@@ -33,9 +35,18 @@ std::string describe(const H5::Exception& e);
 // each entry point calls this.
 void quiet();
 
-// Opens an existing file, waiting up to kBusyWait while another open of it holds a conflicting
-// lock. Throws std::runtime_error naming the file.
+// Opens an existing file, waiting up to busy_wait() while another open of it holds a
+// conflicting lock. Throws IoError naming the file (and, when it stayed locked, saying so).
 H5::H5File open_file(const std::string& path, unsigned flags);
+
+// Before an append of about `bytes` to the file at `path`: throws IoError naming it when they
+// would not fit, so that the write never fails half way inside HDF5 (whose close after a
+// failed write crashed, HDF5 1.10): when the disk holding it would keep less than
+// kMinFreeBytes free, or the file would pass the process's file size limit (ulimit -f). The
+// message says how much is free and what to do. `bytes` is an upper bound the caller
+// estimates from the arrays it writes.
+constexpr std::uintmax_t kMinFreeBytes = 64ull << 20;
+void ensure_room(const std::string& path, std::uintmax_t bytes);
 
 // Creates `name` in `file` as a compact group whose one object header is preallocated for
 // `links` links: appending a link then fills a free slot in place (crash safety, see

@@ -26,7 +26,7 @@
 //   {0} / {0, 3} dataspace, which h5py reads as empty arrays.
 // - Files are opened only for the duration of one call. HDF5 locks an open file (flock: shared
 //   for readers, exclusive for the writer), so a reader and the writer can find each other's
-//   lock: both wait for it a bounded time (kBusyWait) instead of failing at once.
+//   lock: both wait for it a bounded time (h5::busy_wait()) instead of failing at once.
 #include "io/snapshot_h5.hpp"
 
 #include <H5Cpp.h>
@@ -330,6 +330,12 @@ void SnapshotWriter::append(const Snapshot& s) {
                     std::to_string(s.angular_velocity.size()) + ")");
   }
   const std::string key = key_of(count_);
+  // An upper bound of what the append writes: the arrays, a tenth more for HDF5's chunk and
+  // object headers, and 32 kB for the group.
+  const std::uintmax_t raw = n * (2 * sizeof(std::int64_t) + 9 * sizeof(double)) +
+                             s.contacts.size() * (2 * sizeof(std::int64_t) + sizeof(std::int32_t) +
+                                                  18 * sizeof(double));
+  h5::ensure_room(path_, raw + raw / 10 + (32u << 10));
   H5::H5File file = open_file(path_, H5F_ACC_RDWR);
   try {
     H5::Group snapshots = file.openGroup("snapshots");
@@ -423,6 +429,7 @@ std::vector<ParticleInit> read_particles_from_snapshot(const std::string& path,
     p.velocity = {s.velocity[k].x(), s.velocity[k].y(), s.velocity[k].z()};
     p.angular_velocity = {s.angular_velocity[k].x(), s.angular_velocity[k].y(),
                           s.angular_velocity[k].z()};
+    p.id = s.id[k];
   }
   return out;
 }

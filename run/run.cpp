@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
 #include <filesystem>
 #include <memory>
+#include <new>
 #include <optional>
 #include <thread>
 #include <vector>
@@ -26,14 +28,14 @@ namespace hopper {
 
 int default_threads() { return std::max(1, omp_get_num_procs()); }
 
+std::string checkpoint_path(const std::string& dir) {
+  return (std::filesystem::path(dir) / "checkpoint.h5").string();
+}
+
 namespace {
 
 namespace fs = std::filesystem;
 using clock = std::chrono::steady_clock;
-
-std::string checkpoint_path(const std::string& dir) {
-  return (fs::path(dir) / "checkpoint.h5").string();
-}
 
 // The run's writers and threads, in the order they see each step (run/outputs/output.hpp);
 // the checkpoint last, so that it is taken after the step's other outputs.
@@ -185,6 +187,42 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
     if (st.error.empty()) st.error = e.what();
     if (!st.failure) st.failure = e.kind;
   };
+  // Whatever a layer throws ends the run as failed with a message, never with status.json left
+  // saying running: a Failure says its kind; a file system error or no memory is input/output;
+  // anything else is a fault of hopper's own, reported as such.
+  // A directory being removed loses its files before itself: scene.json, there from the start,
+  // gone says so as well.
+  const std::string gone = " (the run directory " + opt.out_dir +
+                           " is no longer there: was it deleted while the run ran?)";
+  const auto run_dir_gone = [&] {
+    std::error_code ec;
+    return !fs::is_directory(opt.out_dir, ec) || !fs::exists(fs::path(opt.out_dir) / "scene.json", ec);
+  };
+  const auto fail_on = [&](std::exception_ptr error) {
+    // An input/output failure whose run directory has gone says so: that is the cause.
+    const bool dir_gone = run_dir_gone();
+    try {
+      std::rethrow_exception(error);
+    } catch (const Failure& e) {
+      if (e.kind == FailureKind::InputOutput && dir_gone) {
+        fail(IoError(e.what() + gone));
+      } else {
+        fail(e);
+      }
+    } catch (const std::filesystem::filesystem_error& e) {
+      fail(IoError(std::string(e.what()) +
+                   (dir_gone ? gone : std::string(" (is the disk full?)"))));
+    } catch (const std::bad_alloc&) {
+      fail(IoError("out of memory (the scene needs more memory than the machine has: fewer "
+                   "particles, or fewer held averaging samples)"));
+    } catch (const std::exception& e) {
+      fail(Failure(FailureKind::InputOutput,
+                   std::string("internal error: ") + e.what() + " (please report it)"));
+    } catch (...) {
+      fail(Failure(FailureKind::InputOutput,
+                   "internal error: an exception of an unknown type (please report it)"));
+    }
+  };
 
   try {
     // A resumed run's outputs have seen the checkpoint's step already.
@@ -210,8 +248,8 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
         publish();
       }
     }
-  } catch (const Failure& e) {
-    fail(e);
+  } catch (...) {
+    fail_on(std::current_exception());
   }
   // In the reverse order of the list: the checkpoint of a stopped run; the averager computes
   // the windows still open (unless the run was stopped) and hands their frames to the render
@@ -220,14 +258,26 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
   for (auto it = outputs.list.rbegin(); it != outputs.list.rend(); ++it) {
     try {
       (*it)->finish(st.state == RunState::Stopped, publish);
-    } catch (const Failure& e) {
-      fail(e);
+    } catch (...) {
+      fail_on(std::current_exception());
     }
   }
   if (st.state == RunState::Running) {
     st.state = opt.stop && opt.stop->load() ? RunState::Stopped : RunState::Finished;
   }
-  publish();
+  // A failure noticed while the directory was being removed: by now it is gone.
+  if (st.state == RunState::Failed && st.failure == FailureKind::InputOutput &&
+      st.error.find(gone) == std::string::npos && run_dir_gone()) {
+    st.error += gone;
+  }
+  try {
+    publish();
+  } catch (...) {
+    // The last status.json could not be written (the directory is gone, the disk is full): the
+    // caller still gets the state.
+    fail_on(std::current_exception());
+    if (opt.on_status) opt.on_status(st);
+  }
   return st;
 }
 

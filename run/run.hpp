@@ -48,6 +48,9 @@ RunStatus run_scene(const LoadedScene& scene, const RunOptions& options);
 // changed since) before anything is changed.
 RunStatus resume_run(const RunOptions& options);
 
+// RUN_DIR/checkpoint.h5: what resume_run continues from.
+std::string checkpoint_path(const std::string& run_dir);
+
 int default_threads();
 
 }  // namespace hopper

@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "sim/numerical_failure.hpp"
+
 namespace hopper {
 
 namespace {
@@ -34,13 +36,17 @@ Grid make_grid(const std::vector<Vec3>& x, const std::vector<std::uint32_t>& kep
   }
   g.lo = lo;
   const Vec3 ext = hi - lo;
-  auto n_of = [&](double e) {
-    return std::max<std::int64_t>(1, static_cast<std::int64_t>(e / cell) + 1);
+  // Counted in double first: particles far apart give counts whose product (or each one)
+  // overflows an integer.
+  const auto cells_of = [&](double e) { return std::floor(e / cell) + 1.0; };
+  const auto n_of = [&](double e) {
+    return std::max<std::int64_t>(1, static_cast<std::int64_t>(cells_of(e)));
   };
-  if (!(ext.allFinite()) || n_of(ext.x()) * n_of(ext.y()) * n_of(ext.z()) > 200'000'000) {
-    throw std::runtime_error("particles have spread over " + std::to_string(ext.x()) + " x " +
+  if (!(ext.allFinite()) || cells_of(ext.x()) * cells_of(ext.y()) * cells_of(ext.z()) > 2e8) {
+    throw NumericalFailure("particles have spread over " + std::to_string(ext.x()) + " x " +
                              std::to_string(ext.y()) + " x " + std::to_string(ext.z()) +
-                             " d: the simulation has blown up");
+                             " d: the simulation has blown up (a time step too large for the "
+                             "material, or particles placed overlapping or outside the walls)");
   }
   g.nx = n_of(ext.x());
   g.ny = n_of(ext.y());

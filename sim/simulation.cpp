@@ -58,7 +58,7 @@ Simulation::Simulation(const Scene& scene, int threads)
   const std::vector<ParticleInit> init = initial_particles(scene);
   for (std::size_t k = 0; k < init.size(); ++k) {
     const ParticleInit& q = init[k];
-    p_.add(static_cast<std::int64_t>(k), to_vec(q.position), to_vec(q.velocity),
+    p_.add(q.id >= 0 ? q.id : static_cast<std::int64_t>(k), to_vec(q.position), to_vec(q.velocity),
            to_vec(q.angular_velocity), q.diameter / 2.0, scene.material.density);
   }
   r_min_ = std::numeric_limits<double>::infinity();
@@ -220,6 +220,18 @@ double Simulation::safe_time_step() const {
 }
 
 void Simulation::rebuild() {
+  // A position that is not a number would fail the removal test below and be counted as
+  // discharged: it is a numerical failure instead.
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    if (p_.x[i].allFinite()) continue;
+    std::ostringstream msg;
+    msg.precision(6);
+    msg << "numerical failure at time " << time_ << " (step " << steps_ << "): particle "
+        << p_.id[i] << " has position (" << p_.x[i].x() << ", " << p_.x[i].y() << ", "
+        << p_.x[i].z() << ")";
+    append_advice(msg);
+    throw NumericalFailure(msg.str());
+  }
   const std::size_t nw = walls_.size();
   // What leaves the system takes its energy along; the energy check counts it as still there.
   const Vec3 g = gravity_on_ ? g_ : Vec3::Zero();
@@ -531,12 +543,14 @@ void Simulation::step() {
     p_.v[i] += h * (p_.inv_mass[i] * p_.f[i] + g);
     p_.w[i] += (h * p_.inv_inertia[i]) * p_.t[i];
     p_.x[i] += dt_ * p_.v[i];
-    max_disp2 = std::max(max_disp2, (p_.x[i] - list_.x_ref[i]).squaredNorm());
+    const double d2 = (p_.x[i] - list_.x_ref[i]).squaredNorm();
+    // std::max drops a NaN second argument: a NaN displacement counts as infinite instead.
+    max_disp2 = std::max(max_disp2, d2 <= INFINITY ? d2 : INFINITY);
   }
   const double half_skin = 0.5 * list_.skin;
   // Particles below removal_z leave at the next rebuild: they are falling fast, so that is a
-  // few steps later at most, and no rebuild is spent on them alone. NaN displacements fail the
-  // comparison and force a rebuild.
+  // few steps later at most, and no rebuild is spent on them alone. A NaN displacement forces a
+  // rebuild, which fails on it.
   if (need_rebuild_ || !(max_disp2 <= half_skin * half_skin)) rebuild();
   compute_forces();
   const std::size_t m = p_.size();

@@ -28,18 +28,12 @@
 #include "sim/particles.hpp"
 #include "scene/failure.hpp"
 #include "scene/scene.hpp"
+#include "sim/numerical_failure.hpp"
 #include "sim/simulation_state.hpp"
 #include "sim/snapshot.hpp"
 #include "sim/walls/wall.hpp"
 
 namespace hopper {
-
-// A run that can no longer be trusted: NaN, a particle moving impossibly fast, or overlaps far
-// beyond what the contact law is meant for. `what()` names the particle, the time and a safe
-// time step.
-struct NumericalFailure : Failure {
-  explicit NumericalFailure(const std::string& what) : Failure(FailureKind::Numerical, what) {}
-};
 
 struct Energies {
   double translational = 0;  // sum m v^2 / 2 [m g d]

@@ -404,6 +404,47 @@ TEST(HardCasesCoincident, EngineFailsWithAMessageOnCoincidentCentres) {
   }
 }
 
+// ---- A state that is not a number, particles flown apart: numerical failures, not discharges
+
+// A particle whose position is NaN (a corrupted state) fails the simulation, naming it, and is
+// not counted as discharged (it would fail the removal test z >= removal_z).
+TEST(HardCasesNotANumber, NaNPositionIsANumericalFailureNotADischarge) {
+  Scene s = empty_scene();
+  s.particles.list = {sphere({1, 2, 3}, 1.0), sphere({5, 5, 5}, 1.0), sphere({9, 5, 5}, 1.0)};
+  Simulation sim(s, 1);
+  SimulationState state = sim.state();
+  const std::int64_t before = state.discharged;
+  for (std::size_t k = 0; k < state.id.size(); ++k) {
+    if (state.id[k] == 1) state.x[k].z() = std::numeric_limits<double>::quiet_NaN();
+  }
+  Simulation bad(s, state, 1);
+  std::string message;
+  try {
+    for (int i = 0; i < 10; ++i) bad.step();
+    FAIL() << "ten steps with a NaN position and no failure";
+  } catch (const NumericalFailure& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("particle 1"), std::string::npos) << message;
+  EXPECT_NE(message.find("nan"), std::string::npos) << message;
+  EXPECT_EQ(bad.discharged(), before);
+}
+
+// Particles spread over more cells than the neighbour grid can hold: a numerical failure with a
+// message (it was a plain runtime_error, which a run reported as an internal fault).
+TEST(HardCasesNotANumber, ParticlesFlownApartAreANumericalFailure) {
+  Scene s = empty_scene();
+  s.particles.list = {sphere({0, 0, 0}, 1.0), sphere({1e7, 1e7, 0}, 1.0),
+                      sphere({0, 1e7, 1e7}, 1.0)};
+  try {
+    Simulation sim(s, 1);
+    sim.step();
+    FAIL() << "particles 1e7 d apart in three directions built a neighbour grid";
+  } catch (const NumericalFailure& e) {
+    EXPECT_NE(std::string(e.what()).find("blown up"), std::string::npos) << e.what();
+  }
+}
+
 // ---- 7: grazing oblique impacts (LAMMPS PR 5007) ---------------------------------------------
 
 // A sphere of diameter 1 at speed 1 hits the plane z = 0 at `deg` degrees from its normal, with

@@ -4,8 +4,12 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <spawn.h>
+#include <sys/resource.h>
 #include <sys/types.h>
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 
 #include <cstring>
 #include <filesystem>
@@ -44,6 +48,38 @@ inline pid_t spawn_hopper(const std::vector<std::string>& args, const std::files
   if (rc != 0) {
     ADD_FAILURE() << "cannot start " << argv[0] << ": " << std::strerror(rc);
     return -1;
+  }
+  return pid;
+}
+
+// As spawn_hopper, with no file of the process allowed to grow past `max_file_bytes`
+// (RLIMIT_FSIZE, SIGXFSZ ignored): a write past it fails with EFBIG as on a full disk.
+inline pid_t spawn_hopper_file_limit(const std::vector<std::string>& args,
+                                     const std::filesystem::path& dir, long long max_file_bytes) {
+  std::vector<std::string> argv_s = {HOPPER_BINARY};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const std::string out = (dir / "stdout.txt").string(), err = (dir / "stderr.txt").string();
+  const pid_t pid = fork();
+  if (pid < 0) {
+    ADD_FAILURE() << "fork: " << std::strerror(errno);
+    return -1;
+  }
+  if (pid == 0) {  // only async-signal-safe calls from here
+    const int in_fd = open("/dev/null", O_RDONLY);
+    const int out_fd = open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int err_fd = open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (in_fd < 0 || out_fd < 0 || err_fd < 0) _exit(127);
+    dup2(in_fd, 0);
+    dup2(out_fd, 1);
+    dup2(err_fd, 2);
+    signal(SIGXFSZ, SIG_IGN);  // kept across exec: writes fail with EFBIG instead
+    rlimit lim{static_cast<rlim_t>(max_file_bytes), static_cast<rlim_t>(max_file_bytes)};
+    setrlimit(RLIMIT_FSIZE, &lim);
+    execve(argv[0], argv.data(), environ);
+    _exit(127);
   }
   return pid;
 }
