@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <string_view>
 #include <system_error>
 
 #include "run/run.hpp"
@@ -43,6 +44,9 @@ bool is_preset_name(const std::string& n) {
 // bounded by the particle count (about 400 bytes a cell for every field).
 constexpr double kMaxGridCells = 250000;
 
+// A deleted run's directory is renamed to this prefix and its id before its files are removed.
+constexpr std::string_view kDeletingPrefix = ".deleting-";
+
 std::int64_t particle_count(const Scene& s) {
   return s.particles.kind == SourceKind::Fill ? s.particles.fill.count
                                                : static_cast<std::int64_t>(s.particles.list.size());
@@ -55,6 +59,20 @@ const char* particle_count_key(const Scene& s) {
     case SourceKind::File: return "particles.file";
   }
   return "particles";
+}
+
+// Why a run is stopped, in its status (extra "stopped_by"), when a client did not stop it.
+std::string stopped_by(const char* what, RunState was) {
+  return std::string(what) + " (it was " + std::string(to_string(was)) + ")";
+}
+constexpr const char* kByRestart = "a restart of the service";
+constexpr const char* kByShutdown = "a stop of the service";
+
+// Stopped by a stop or a restart of the service, not by a client.
+bool stopped_by_the_service(const RunStatus& st) {
+  if (!st.extra.contains("stopped_by") || !st.extra["stopped_by"].is_string()) return false;
+  const std::string by = st.extra["stopped_by"];
+  return by.rfind(kByRestart, 0) == 0 || by.rfind(kByShutdown, 0) == 0;
 }
 
 }  // namespace
@@ -92,14 +110,39 @@ RunManager::RunManager(ManagerOptions options) : opt_(std::move(options)) {
   if (opt_.max_concurrent < 1) opt_.max_concurrent = 1;
   fs::create_directories(opt_.data_dir);
   recover();
+  if (opt_.resume_interrupted) {
+    // In order of creation, as they were queued.
+    std::vector<std::shared_ptr<Run>> interrupted;
+    for (const auto& kv : runs_) {
+      const RunStatus st = kv.second->status();
+      if (st.state == RunState::Stopped && stopped_by_the_service(st) &&
+          resumable(*kv.second, st)) {
+        interrupted.push_back(kv.second);
+      }
+    }
+    std::stable_sort(interrupted.begin(), interrupted.end(),
+                     [](const auto& a, const auto& b) { return a->created < b->created; });
+    for (const auto& run : interrupted) {
+      try {
+        resume_stopped(run);
+      } catch (const ServiceError&) {
+        // the queue is full: the rest stay stopped and resumable
+      }
+    }
+  }
 }
 
 RunManager::~RunManager() { shutdown(); }
 
 void RunManager::recover() {
   std::error_code ec;
+  std::vector<fs::path> doomed;
   for (const fs::directory_entry& e : fs::directory_iterator(opt_.data_dir, ec)) {
     const std::string id = e.path().filename().string();
+    if (id.rfind(kDeletingPrefix, 0) == 0 && is_run_id(id.substr(kDeletingPrefix.size()))) {
+      doomed.push_back(e.path());  // a delete the last service did not finish
+      continue;
+    }
     // Only directories this service made (by the shape of their name) and that hold a status.
     if (!is_run_id(id) || !e.is_directory(ec) || !fs::exists(e.path() / "status.json", ec)) {
       continue;
@@ -111,8 +154,7 @@ void RunManager::recover() {
       continue;  // not a run directory we can describe; left alone
     }
     if (!is_final(st.state)) {
-      st.extra["stopped_by"] =
-          "a restart of the service (it was " + std::string(to_string(st.state)) + ")";
+      st.extra["stopped_by"] = stopped_by(kByRestart, st.state);
       st.state = RunState::Stopped;
       try {
         write_status(e.path().string(), st);
@@ -128,6 +170,7 @@ void RunManager::recover() {
     runs_[id] = std::make_shared<Run>(id, name, e.path().string(), st,
                                       mtime_seconds(e.path() / "scene.json"));
   }
+  for (const fs::path& p : doomed) fs::remove_all(p, ec);
 }
 
 std::vector<std::string> RunManager::preset_names() const {
@@ -299,8 +342,14 @@ void RunManager::execute(const std::shared_ptr<Run>& run) {
     r->changed_.notify_all();
   };
   RunStatus final_status;
+  bool resume = false;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    resume = run->resume_;
+    run->resume_ = false;
+  }
   try {
-    final_status = run_scene(*run->scene_, opt);
+    final_status = resume ? resume_run(opt) : run_scene(*run->scene_, opt);
   } catch (const std::exception& e) {
     // A scene that parses but cannot be set up (a fill that does not fit), or a disk error.
     final_status = run->status();
@@ -308,6 +357,19 @@ void RunManager::execute(const std::shared_ptr<Run>& run) {
     final_status.error = e.what();
     const auto* f = dynamic_cast<const Failure*>(&e);
     final_status.failure = f ? f->kind : FailureKind::InputOutput;
+    try {
+      write_status(run->dir, final_status);
+    } catch (const std::exception&) {
+    }
+  }
+  bool by_service = false;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    by_service = run->stopped_by_service_;
+  }
+  if (by_service && final_status.state == RunState::Stopped) {
+    // Not a client's stop: the next service lists it as interrupted (hopper serve --resume).
+    final_status.extra["stopped_by"] = stopped_by(kByShutdown, RunState::Running);
     try {
       write_status(run->dir, final_status);
     } catch (const std::exception&) {
@@ -337,11 +399,29 @@ std::shared_ptr<Run> RunManager::get(const std::string& id) const {
   return run;
 }
 
+bool RunManager::resumable(const Run& run, const RunStatus& st) {
+  std::error_code ec;
+  // A run that failed at a write (the disk full, a file held open by another program) goes on
+  // from its last checkpoint once that is mended; a numerical failure would only fail again.
+  if (st.state == RunState::Failed) {
+    return st.failure == FailureKind::InputOutput && fs::exists(checkpoint_path(run.dir), ec);
+  }
+  if (st.state != RunState::Stopped) return false;
+  if (fs::exists(checkpoint_path(run.dir), ec)) return true;
+  // Stopped in the queue (or by a restart before its first step): nothing was written but
+  // scene.json and status.json, so starting it is its continuation.
+  return st.step == 0 && !fs::exists(fs::path(run.dir) / "series.csv", ec);
+}
+
 json RunManager::status_json(const Run& run) {
-  json j = to_json(run.status());
+  const RunStatus st = run.status();
+  json j = to_json(st);
   j["id"] = run.id;
   j["name"] = run.name;
   j["created"] = run.created;
+  if (st.state == RunState::Stopped || st.state == RunState::Failed) {
+    j["resumable"] = resumable(run, st);
+  }
   return j;
 }
 
@@ -364,6 +444,9 @@ json RunManager::list() const {
               {"particles", s.particles}, {"discharged", s.discharged},
               {"wall_seconds", s.wall_seconds}, {"particle_steps_per_s", s.particle_steps_per_s}};
     if (!s.error.empty()) j["error"] = s.error;
+    if (s.state == RunState::Stopped || s.state == RunState::Failed) {
+      j["resumable"] = resumable(**it, s);
+    }
     out.push_back(std::move(j));
   }
   return out;
@@ -394,13 +477,77 @@ json RunManager::resume(const std::string& id) {
   std::shared_ptr<Run> run = get(id);
   {
     std::lock_guard<std::mutex> lock(run->m_);
-    if (run->status_.state != RunState::Paused) {
-      throw ServiceError(409, "run " + id + " is " + std::string(to_string(run->status_.state)) +
-                                  "; only a paused run can be resumed");
+    const RunState state = run->status_.state;
+    if (state != RunState::Paused && state != RunState::Stopped && state != RunState::Failed) {
+      throw ServiceError(409, "run " + id + " is " + std::string(to_string(state)) +
+                                  "; only a paused or stopped run can be resumed");
     }
-    run->pause_ = false;
+    if (state == RunState::Paused) run->pause_ = false;
+  }
+  if (run->status().state != RunState::Paused) {
+    resume_stopped(run);
+    return wait_for(*run, [](RunState s) { return s != RunState::Queued; });
   }
   return wait_for(*run, [](RunState s) { return s != RunState::Paused; });
+}
+
+// A stopped run queued again: from its checkpoint, or from its scene if it never started.
+json RunManager::resume_stopped(const std::shared_ptr<Run>& run) {
+  const RunStatus st = run->status();
+  if (st.state == RunState::Failed && !resumable(*run, st)) {
+    throw ServiceError(409, "run " + run->id + " failed" +
+                                (st.failure == FailureKind::InputOutput
+                                     ? std::string(" before its first checkpoint")
+                                     : " (" + std::string(failure_name(st.failure.value_or(FailureKind::InputOutput))) +
+                                           "): resuming it would fail the same way") +
+                                "; start the scene again");
+  }
+  if (!resumable(*run, st)) {
+    throw ServiceError(409, "run " + run->id + " is stopped and has no checkpoint to resume "
+                            "from (it was stopped before its first one: start the scene again)");
+  }
+  // Its last simulation has ended (the state says stopped); its thread may still be returning.
+  run->join();
+  std::optional<LoadedScene> scene;
+  std::error_code ec;
+  const bool from_checkpoint = fs::exists(checkpoint_path(run->dir), ec);
+  if (!from_checkpoint) {
+    try {
+      scene = parse_scene(read_json_file((fs::path(run->dir) / "scene.json").string()), run->dir);
+    } catch (const std::exception& e) {
+      throw ServiceError(409, "run " + run->id + " cannot be started again: " + e.what());
+    }
+  }
+  std::lock_guard<std::mutex> lock(m_);
+  if (shutting_down_) throw ServiceError(503, "the service is shutting down");
+  if (runs_.count(run->id) == 0) throw ServiceError(404, "no run " + json(run->id).dump());
+  if (active_ >= opt_.max_concurrent && static_cast<int>(queue_.size()) >= opt_.max_queued) {
+    throw ServiceError(503, std::to_string(queue_.size()) + " runs are already waiting (the " +
+                                "limit, hopper serve --max-queued); try again later");
+  }
+  {
+    std::lock_guard<std::mutex> rl(run->m_);
+    // Another resume got here first.
+    if ((run->status_.state != RunState::Stopped && run->status_.state != RunState::Failed) ||
+        run->thread_.joinable()) {
+      throw ServiceError(409, "run " + run->id + " is " +
+                                  std::string(to_string(run->status_.state)) +
+                                  "; only a paused or stopped run can be resumed");
+    }
+    run->stop_ = false;
+    run->pause_ = false;
+    run->resume_ = from_checkpoint;
+    run->stopped_by_service_ = false;
+    run->scene_ = std::move(scene);
+    run->status_.state = RunState::Queued;
+    run->status_.extra.erase("stopped_by");
+    run->status_.error.clear();
+    run->status_.failure.reset();
+    run->changed_.notify_all();
+  }
+  queue_.push_back(run);
+  schedule();
+  return status_json(*run);
 }
 
 json RunManager::stop(const std::string& id) {
@@ -447,9 +594,14 @@ void RunManager::remove(const std::string& id) {
   run->join();
   std::unique_lock<std::shared_mutex> files(run->files_mutex);
   run->deleted = true;
+  // Out of the list's way first, in one rename: a service killed while the files are removed
+  // leaves a .deleting- directory, which the next one removes, never half a run.
   std::error_code ec;
-  fs::remove_all(run->dir, ec);
-  if (ec) throw ServiceError(500, "cannot remove " + run->dir + ": " + ec.message());
+  fs::path doomed = fs::path(opt_.data_dir) / (std::string(kDeletingPrefix) + id);
+  fs::rename(run->dir, doomed, ec);
+  if (ec) doomed = run->dir;
+  fs::remove_all(doomed, ec);
+  if (ec) throw ServiceError(500, "cannot remove " + doomed.string() + ": " + ec.message());
 }
 
 void RunManager::shutdown() {
@@ -459,6 +611,7 @@ void RunManager::shutdown() {
     shutting_down_ = true;
     for (const std::shared_ptr<Run>& run : queue_) {
       std::lock_guard<std::mutex> rl(run->m_);
+      run->status_.extra["stopped_by"] = stopped_by(kByShutdown, RunState::Queued);
       run->status_.state = RunState::Stopped;
       run->scene_.reset();
       try {
@@ -467,7 +620,10 @@ void RunManager::shutdown() {
       }
     }
     queue_.clear();
-    for (const auto& kv : runs_) runs.push_back(kv.second);
+    for (const auto& kv : runs_) {
+      runs.push_back(kv.second);
+      kv.second->stopped_by_service_ = true;
+    }
   }
   for (const std::shared_ptr<Run>& run : runs) run->stop_ = true;
   // No thread is started once shutting_down_ is set, so thread_ is stable here.

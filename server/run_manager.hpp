@@ -9,7 +9,10 @@
 //
 // After a restart the runs in the data directory are listed again: finished, failed and stopped
 // ones as they are; those that were queued, running or paused are marked stopped (their
-// status.json rewritten), since their simulation ended with the process.
+// status.json rewritten), since their simulation ended with the process. A stopped run is
+// "resumable" when it has a checkpoint to continue from (run/run.hpp resume_run: to the bit the
+// run never interrupted) or never started; resume queues it again (resume_interrupted: every
+// run the restart stopped, at start).
 //
 // Lifetime: runs are held by shared_ptr, so a request that found a run keeps it valid while it
 // answers even if the run is deleted meanwhile. Deleting stops the run, joins its thread, then
@@ -54,6 +57,7 @@ struct ManagerOptions {
   int threads = 0;                    // OpenMP threads per run (0 = all cores)
   double status_period = 0.2;         // live status and status.json refresh [wall s]
   double control_wait = 3.0;          // pause/resume/stop wait this long for the new state [s]
+  bool resume_interrupted = false;    // hopper serve --resume: resume the runs a restart stopped
 };
 
 class RunManager;
@@ -82,6 +86,9 @@ class Run {
   std::condition_variable changed_;  // notified at every status update
   RunStatus status_;
   std::optional<LoadedScene> scene_;  // until its simulation starts
+  bool stopped_by_service_ = false;  // shutdown stopped it (guarded by the manager's mutex)
+  bool resume_ = false;  // its next simulation continues from checkpoint.h5 (guarded by the
+                         // manager's mutex)
   std::atomic<bool> stop_{false}, pause_{false};
   std::thread thread_;   // set under the manager's mutex before shutdown, joined by join()
   std::mutex join_m_;    // delete and shutdown may both join
@@ -107,7 +114,9 @@ class RunManager {
   // Like find, but throws ServiceError 404.
   std::shared_ptr<Run> get(const std::string& id) const;
 
-  // status.json's content (live) plus id and name.
+  // A stopped run that resume can continue: it has a checkpoint, or it never started.
+  static bool resumable(const Run& run, const RunStatus& status);
+  // status.json's content (live) plus id, name and, for a stopped run, resumable.
   static nlohmann::json status_json(const Run& run);
   // Every run's summary, newest first.
   nlohmann::json list() const;
@@ -115,8 +124,8 @@ class RunManager {
   nlohmann::json presets() const;
 
   // Each returns the new status (status_json); ServiceError 404 unknown, 409 when the state
-  // does not allow it: pause needs running, resume needs paused, stop needs queued, running or
-  // paused.
+  // does not allow it: pause needs running, resume needs paused or a resumable stopped run
+  // (which it queues again: state queued, then running), stop needs queued, running or paused.
   nlohmann::json pause(const std::string& id);
   nlohmann::json resume(const std::string& id);
   nlohmann::json stop(const std::string& id);
@@ -134,6 +143,7 @@ class RunManager {
 
  private:
   void recover();
+  nlohmann::json resume_stopped(const std::shared_ptr<Run>& run);
   void schedule();  // with m_ held: start queued runs while slots are free
   void execute(const std::shared_ptr<Run>& run);
   LoadedScene scene_from_body(const nlohmann::json& body) const;

@@ -175,8 +175,51 @@ TEST(Control, RestartKeepsRunsAndMarksTheInterruptedStopped) {
   r = c->Get("/api/runs/" + interrupted + "/series.csv");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
-  // Stopped runs stay stopped: nothing to resume.
+  // The interrupted runs say they can be resumed: the running one from the checkpoint its stop
+  // wrote, the queued one from its scene (it never started). The crashed one has no checkpoint.
+  EXPECT_EQ(run_status(*c, interrupted)["resumable"], true);
+  EXPECT_EQ(run_status(*c, queued)["resumable"], true);
+  EXPECT_EQ(cr["resumable"], false);
+  EXPECT_FALSE(run_status(*c, finished).contains("resumable"));
+  for (const json& item : list) {
+    if (item["id"] == interrupted || item["id"] == queued) {
+      EXPECT_EQ(item["resumable"], true);
+    }
+  }
+  auto rc = c->Post("/api/runs/" + crashed + "/resume", "", "application/json");
+  ASSERT_TRUE(rc);
+  EXPECT_EQ(rc->status, 409);
+  EXPECT_NE(body_json(rc).value("error", "").find("no checkpoint"), std::string::npos) << rc->body;
+
+  // Resumed: it goes on from the step it was stopped at, counted as resumed once.
+  const std::int64_t stopped_at = run_status(*c, interrupted)["step"];
+  auto rr = c->Post("/api/runs/" + interrupted + "/resume", "", "application/json");
+  ASSERT_TRUE(rr);
+  ASSERT_EQ(rr->status, 200) << rr->body;
+  ASSERT_TRUE(wait_state(*c, interrupted, "running"));
+  EXPECT_TRUE(eventually([&] {
+    const json now = run_status(*c, interrupted);
+    return now.value("step", 0) > stopped_at && now.value("resumed", 0) == 1;
+  })) << run_status(*c, interrupted).dump();
+  // Resuming it again while it runs is refused.
   EXPECT_EQ(c->Post("/api/runs/" + interrupted + "/resume", "", "application/json")->status, 409);
+  ASSERT_EQ(c->Post("/api/runs/" + interrupted + "/stop", "", "application/json")->status, 200);
+  // The queued one starts from its scene and finishes... long_scene never does: it runs.
+  ASSERT_EQ(c->Post("/api/runs/" + queued + "/resume", "", "application/json")->status, 200);
+  EXPECT_TRUE(wait_state(*c, queued, "running"));
+  EXPECT_TRUE(eventually([&] { return run_status(*c, queued).value("step", 0) > 10; }));
+  s2.stop();
+  expect_complete_csv(data.path() / interrupted / "series.csv");
+
+  // hopper serve --resume: the runs the last restart stopped go on at start.
+  TestServer s3([](server::ServerOptions& o) { o.runs.resume_interrupted = true; }, data.path());
+  auto c3 = s3.client();
+  EXPECT_TRUE(wait_state(*c3, queued, "running")) << run_status(*c3, queued).dump();
+  EXPECT_TRUE(eventually([&] { return run_status(*c3, queued).value("resumed", 0) == 1; }))
+      << run_status(*c3, queued).dump();
+  EXPECT_EQ(run_status(*c3, interrupted)["state"], "stopped")
+      << "stopped by a client, not by the restart: it stays stopped";
+  EXPECT_EQ(run_status(*c3, finished)["state"], "finished");
 }
 
 // `hopper serve` as a process: prints where to go, serves, and on SIGTERM stops its run and
