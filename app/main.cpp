@@ -45,6 +45,7 @@ const char* kUsage =
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
     "               [--max-runs N] [--max-particles N] [--max-body BYTES] [--threads K]\n"
     "               [--scenes DIR] [--web DIR] [--http-threads N] [--start PRESET]\n"
+    "               [--token T (or HOPPER_TOKEN)] [--resume]\n"
     "exit codes: 0 done, 1 stopped or an input/output failure, 2 invalid scene or usage,\n"
     "  3 numerical failure\n";
 
@@ -239,6 +240,11 @@ int cmd_sweep(const hopper::Args& a) {
   return r.stopped ? 1 : 0;
 }
 
+// An address only this machine reaches: localhost, 127.0.0.0/8, ::1.
+bool is_loopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host == "[::1]" || host.rfind("127.", 0) == 0;
+}
+
 // The HTTP service until SIGINT/SIGTERM; then every run is stopped and its files closed.
 int cmd_serve(const hopper::Args& a) {
   if (!a.positional.empty()) throw hopper::UsageError("serve takes no positional arguments");
@@ -263,6 +269,20 @@ int cmd_serve(const hopper::Args& a) {
   opt.runs.max_runs = static_cast<int>(bounded("max-runs", 200, 1, 100000));
   opt.runs.max_particles = bounded("max-particles", 200000, 1, 100000000);
   opt.runs.threads = static_cast<int>(bounded("threads", 0, 0, 1024));
+  opt.runs.resume_interrupted = a.has("resume");
+  // Who may use it: a token from --token or HOPPER_TOKEN; an address other people can reach
+  // is not served without one.
+  opt.token = a.get("token", "");
+  if (opt.token.empty()) {
+    if (const char* env = std::getenv("HOPPER_TOKEN")) opt.token = env;
+  }
+  if (a.has("token") && opt.token.empty()) throw hopper::UsageError("--token must not be empty");
+  if (opt.token.empty() && !is_loopback(opt.host)) {
+    throw hopper::UsageError("--host " + opt.host + " can be reached from other machines: give "
+                             "the service a token (--token T, or the environment variable "
+                             "HOPPER_TOKEN=T), which every /api/ request must then send as "
+                             "\"Authorization: Bearer T\"");
+  }
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   hopper::server::HttpServer server(opt);
@@ -328,8 +348,8 @@ int main(int argc, char** argv) {
         argc, argv,
         {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
          "web", "scenes", "start", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
-         "http-threads", "vary", "reference", "r", "z"},
-        {"effects", "averaging", "help"});
+         "http-threads", "vary", "reference", "r", "z", "token"},
+        {"effects", "averaging", "help", "resume"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "resume") return cmd_resume(a);
     if (a.command == "validate") return cmd_validate(a);

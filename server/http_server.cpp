@@ -146,9 +146,21 @@ class Listener : public httplib::Server {
   }
 };
 
+// Equal in a time that depends on the expected length only, not on where the first difference
+// is: a client cannot find the token a character at a time.
+bool same_secret(const std::string& given, const std::string& expected) {
+  unsigned diff = given.size() == expected.size() ? 0u : 1u;
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    const unsigned char g = i < given.size() ? static_cast<unsigned char>(given[i]) : 0;
+    diff |= g ^ static_cast<unsigned char>(expected[i]);
+  }
+  return diff == 0;
+}
+
 const char* status_text(int status) {
   switch (status) {
     case 400: return "bad request";
+    case 401: return "unauthorized";
     case 404: return "not found";
     case 405: return "method not allowed";
     case 413: return "request body too large";
@@ -262,6 +274,25 @@ void HttpServer::Impl::routes() {
     }
     send_error(res, 500, what);
   });
+
+  // Who may use the service: with a token, every /api/ request carries it.
+  if (!opt.token.empty()) {
+    http.set_pre_routing_handler([this](const Request& req, Response& res) {
+      if (req.path.rfind("/api/", 0) != 0 && req.path != "/api") {
+        return httplib::Server::HandlerResponse::Unhandled;
+      }
+      if (same_secret(req.get_header_value("Authorization"), "Bearer " + opt.token)) {
+        return httplib::Server::HandlerResponse::Unhandled;
+      }
+      res.set_header("WWW-Authenticate", "Bearer realm=\"hopper\"");
+      send_error(res, 401,
+                 req.has_header("Authorization")
+                     ? "the Authorization header does not carry this service's token"
+                     : "this service needs its token: send \"Authorization: Bearer TOKEN\" "
+                       "(the token hopper serve was given with --token or HOPPER_TOKEN)");
+      return httplib::Server::HandlerResponse::Handled;
+    });
+  }
 
   http.Get("/api/health", guarded([this](const Request&, Response& res) {
              send_json(res, 200,
@@ -523,7 +554,7 @@ void HttpServer::Impl::routes() {
                         ext == ".json" ? std::string() : attachment(*run, name));
            }));
 
-  http.Get(R"(/|/index\.html|/app\.js|/plots\.js|/style\.css|/vendor/uPlot\.iife\.min\.js|/vendor/uPlot\.min\.css)",
+  http.Get(R"(/|/index\.html|/app\.js|/plots\.js|/auth\.js|/style\.css|/vendor/uPlot\.iife\.min\.js|/vendor/uPlot\.min\.css)",
            guarded([this](const Request& req, Response& res) {
              std::optional<StaticFile> f = read_static_file(opt.web_dir, req.path);
              if (!f) {

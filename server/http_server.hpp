@@ -3,7 +3,8 @@
 //
 // Every error is {"error": "..."} with its status: 400 malformed JSON or an invalid scene (the
 // message names the key), 404 unknown run, file, image kind or route, 409 a control the state
-// does not allow, 413 a body over max_body or a scene over max_particles, 429 / 503 run limits.
+// does not allow, 413 a body over max_body or a scene over max_particles, 429 / 503 run limits,
+// 401 an /api/ request without the service's token (when it has one).
 //
 // Paths: a run id from a URL is checked against its pattern (server/run_id.hpp) before any
 // file system use; a run's files are served only by fixed names from the run's own directory;
@@ -28,6 +29,9 @@ struct ServerOptions {
   int http_threads = 64;           // connections served at once (an idle keep-alive one holds
                                    // its thread for up to 5 s)
   double render_timeout = 300;     // a request waits this long for its image [s]
+  // Non-empty: every /api/ request needs "Authorization: Bearer <token>", else 401 (compared in
+  // time independent of the content; the dashboard's own files are served without it).
+  std::string token;
   ManagerOptions runs;
 };
 

@@ -21,6 +21,7 @@ constexpr Entry kFiles[] = {
     {"/app.js", "app.js", "text/javascript; charset=utf-8"},
     {"/style.css", "style.css", "text/css; charset=utf-8"},
     {"/plots.js", "plots.js", "text/javascript; charset=utf-8"},
+    {"/auth.js", "auth.js", "text/javascript; charset=utf-8"},
     // uPlot, installed from npm into web_static/node_modules by scripts/setup.sh (package.json).
     {"/vendor/uPlot.iife.min.js", "node_modules/uplot/dist/uPlot.iife.min.js",
      "text/javascript; charset=utf-8"},

@@ -31,7 +31,7 @@ let probePoint = null;    // the world point {x, z} probed, marked on field imag
 let playing = false;      // the slider steps through the times by itself
 
 async function api(path, options = {}) {
-  const res = await fetch(path, options);
+  const res = await Auth.fetch(path, options);
   const text = await res.text();
   let body = null;
   if (text) {
@@ -288,7 +288,7 @@ function updateSlider() {
 function link(href, text) {
   const a = el('a', null, text);
   a.href = href;
-  return a;
+  return Auth.link(a);
 }
 
 function updateFiles() {
@@ -361,7 +361,7 @@ async function showImage() {
   imageUrl = url;
   $('image-note').textContent = 'rendering…';
   try {
-    const res = await fetch(url);
+    const res = await Auth.fetch(url);
     if (!res.ok) {
       let msg = `${res.status}`;
       try { msg = (await res.json()).error; } catch (e) { /* not JSON */ }

@@ -36,7 +36,7 @@ const Plots = (() => {
   const $ = (id) => document.getElementById(id);
 
   async function getJson(url) {
-    const res = await fetch(url);
+    const res = await Auth.fetch(url);
     const body = await res.json().catch(() => null);
     if (!res.ok) throw new Error((body && body.error) || `${res.status}`);
     return body;
