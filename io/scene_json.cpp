@@ -500,6 +500,26 @@ void check_file_particles(const std::vector<ParticleInit>& list, const std::stri
                      format_number(p.diameter) + "; it must be > 0");
     }
   }
+  // Ids (a snapshot's): all given or none, each once, and small enough for the tables indexed
+  // by id (sim/neighbor_list.cpp keeps one entry per id up to the largest).
+  const bool any_id = std::any_of(list.begin(), list.end(), [](const ParticleInit& p) { return p.id >= 0; });
+  if (!any_id) return;
+  constexpr std::int64_t kMaxId = 50'000'000;
+  std::vector<std::int64_t> ids;
+  ids.reserve(list.size());
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::int64_t id = list[i].id;
+    if (id < 0 || id >= kMaxId) {
+      fail(path, file + ": particle " + std::to_string(i) + " has id " + std::to_string(id) +
+                     "; ids must be in [0, " + std::to_string(kMaxId) + ")");
+    }
+    ids.push_back(id);
+  }
+  std::sort(ids.begin(), ids.end());
+  const auto twice = std::adjacent_find(ids.begin(), ids.end());
+  if (twice != ids.end()) {
+    fail(path, file + ": id " + std::to_string(*twice) + " is held by two particles");
+  }
 }
 
 std::vector<ParticleInit> read_file_source(Reader& r, const std::string& base_dir,

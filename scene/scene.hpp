@@ -82,6 +82,9 @@ struct ParticleInit {
   double diameter = 1;                  // [d]
   Vec3Array velocity{0, 0, 0};          // [sqrt(g d)]
   Vec3Array angular_velocity{0, 0, 0};  // [1 / sqrt(d/g)]
+  // The particle's id; -1: numbered by its place in the list. A snapshot's particles keep
+  // their ids, so a run continued from it names them as the run it came from did.
+  std::int64_t id = -1;
 
   bool operator==(const ParticleInit&) const = default;
 };

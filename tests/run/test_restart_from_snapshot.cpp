@@ -43,13 +43,16 @@ TEST(RestartFromSnapshot, SecondRunStartsFromTheChosenSnapshotExactly) {
   const Snapshot start =
       read_snapshot((dir / "discharge" / "snapshots.h5").string(), "000000");
   ASSERT_EQ(start.id.size(), source.id.size());
-  // Particles are renumbered in the order of the file; match them by position order instead.
+  // The file holds the particles in storage order, not by id: a renumbering would be seen.
+  std::size_t out_of_place = 0;
+  for (std::size_t k = 0; k < source.id.size(); ++k) out_of_place += source.id[k] != static_cast<std::int64_t>(k);
+  ASSERT_GT(out_of_place, source.id.size() / 2);
+  // The particles keep the snapshot's ids (and so every file of the two runs names them alike).
   for (std::size_t k = 0; k < source.id.size(); ++k) {
-    // The new run's id k is the file's k-th particle.
     std::size_t q = 0;
-    while (q < start.id.size() && start.id[q] != static_cast<std::int64_t>(k)) ++q;
-    ASSERT_LT(q, start.id.size());
-    EXPECT_EQ(start.position[q], source.position[k]);
+    while (q < start.id.size() && start.id[q] != source.id[k]) ++q;
+    ASSERT_LT(q, start.id.size()) << "id " << source.id[k] << " is not in the continued run";
+    EXPECT_EQ(start.position[q], source.position[k]) << "id " << source.id[k];
     EXPECT_EQ(start.velocity[q], source.velocity[k]);
     EXPECT_EQ(start.angular_velocity[q], source.angular_velocity[k]);
     EXPECT_DOUBLE_EQ(start.radius[q], source.radius[k]);
