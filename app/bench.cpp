@@ -62,12 +62,19 @@ double force_evaluations_per_s(const Scene& scene, int threads, int evaluations,
   return evaluations / median(runs);
 }
 
+std::string hex_hash(std::uint64_t h) {
+  char buf[19];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
 struct Timing {
   double median_s = 0;
   std::vector<double> runs;
   std::size_t particles = 0;
   double rebuilds_per_step = 0;
   double contacts_per_particle = 0;
+  std::uint64_t state_hash = 0;  // Simulation::state_hash after the steps (the same every run)
 };
 
 Timing time_variant(const Scene& scene, int threads, long long steps, int repeat) {
@@ -86,6 +93,7 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
                           static_cast<double>(steps);
     t.contacts_per_particle = static_cast<double>(sim.contact_count()) /
                               static_cast<double>(std::max<std::size_t>(1, t.particles));
+    t.state_hash = sim.state_hash();
   }
   t.median_s = median(t.runs);
   return t;
@@ -204,6 +212,9 @@ nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
       {"particle_steps_per_s", rate(full)},
       {"rebuilds_per_step", full.rebuilds_per_step},
       {"contacts_per_particle", full.contacts_per_particle},
+      // The state after the steps, to compare builds and machines: the same number on any
+      // thread count, CPU and build (SPEC.md "the same numbers on every machine").
+      {"state_hash", hex_hash(full.state_hash)},
       {"settle_wall_s", settle_s},
       {"settled_time", settled_time},
   };

@@ -174,7 +174,7 @@ TEST(RenderEndpointsBare, ImageRequestsDuringDelete) {
               gone.load());
   EXPECT_FALSE(fs::exists(s.data_dir() / doomed)) << "a render recreated the deleted directory";
   EXPECT_EQ(c->Get("/api/health")->status, 200);
-  EXPECT_EQ(run_status(*c, other)["state"], "running");
+  EXPECT_EQ(run_status(*c, other)["state"], "running") << run_status(*c, other).dump();
 }
 
 }  // namespace

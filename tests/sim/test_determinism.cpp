@@ -45,6 +45,12 @@ Scene determinism_scene() {
 
 constexpr std::int64_t kSteps = 2000, kOpenAt = 1000;
 
+// The state after kSteps, pinned: the same number on every machine, CPU (8, 4 or 2 SIMD lanes),
+// build (native or HOPPER_NATIVE=OFF, with sanitizers or without) and thread count. A change
+// of it is a change of results: say why in the commit that changes it. (The fill's random
+// placement is our own generator, sim/sources.cpp, not the C++ library's distributions.)
+constexpr std::uint64_t kPinnedHash = 0xeecbbee67ae9f555ull;
+
 struct Outcome {
   std::uint64_t hash = 0;
   std::int64_t discharged = 0;
@@ -102,6 +108,8 @@ TEST(Determinism, SameStateHashForOneAndTwoThreadsAndFromRunToRun) {
   EXPECT_EQ(one.hash, two.hash) << "1 and 2 threads differ";
   EXPECT_EQ(one.discharged, two.discharged);
   EXPECT_EQ(two.hash, again.hash) << "two runs with 2 threads differ";
+  EXPECT_EQ(one.hash, kPinnedHash) << std::hex << "the pinned state changed: 0x" << one.hash
+                                   << " instead of 0x" << kPinnedHash;
 }
 
 TEST(Determinism, ReadingOutputsEveryTenStepsDoesNotChangeTheState) {
