@@ -67,3 +67,8 @@ add_test(NAME browser_plots COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run
   $<TARGET_FILE:hopper> plots.test.mjs)
 set_tests_properties(browser_plots PROPERTIES LABELS browser TIMEOUT 500
   ENVIRONMENT GOMP_SPINCOUNT=10000 ENVIRONMENT_MODIFICATION "DISPLAY=unset:")
+# The token (hopper serve --token): asked once by the page, kept for the tab's session.
+add_test(NAME browser_token COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh
+  $<TARGET_FILE:hopper> token.test.mjs)
+set_tests_properties(browser_token PROPERTIES LABELS browser TIMEOUT 200
+  ENVIRONMENT GOMP_SPINCOUNT=10000 ENVIRONMENT_MODIFICATION "DISPLAY=unset:")

@@ -3,7 +3,7 @@
 // time the service answers 401, keeps it in this browser tab's sessionStorage (gone when the tab
 // closes), and sends it with every request. Without a token set, requests go as they are.
 //
-//   Auth.fetch(url, options)  fetch with the header; on 401 asks once for the token and retries
+//   Auth.fetch(url, options)  fetch with the header; on 401 asks for the token and retries
 //   Auth.link(a)              a download link that sends the header too (fetched as a blob)
 'use strict';
 
@@ -22,12 +22,13 @@ const Auth = (() => {
     return { ...options, headers };
   }
 
-  function ask() {
+  function ask(refused) {
     if (!asking) {
       asking = new Promise((resolve) => {
         // A macrotask later, so that requests refused together share the question.
         setTimeout(() => {
-          const t = window.prompt('This hopper service needs its access token ' +
+          const t = window.prompt((refused ? 'That token was not accepted. ' : '') +
+                                  'This hopper service needs its access token ' +
                                   '(hopper serve --token, or HOPPER_TOKEN):', '');
           if (t) {
             try { sessionStorage.setItem(KEY, t.trim()); } catch (e) { /* private mode */ }
@@ -40,18 +41,25 @@ const Auth = (() => {
     return asking;
   }
 
+  // Asks again after a wrong answer (three times at most); a cancelled question gives the 401.
   async function authFetch(url, options = {}) {
-    const sent = token();
-    const res = await fetch(url, withHeader(options, sent));
-    if (res.status !== 401) return res;
-    // A token asked for already (by another request) since this one was sent: use it.
-    let t = token();
-    if (t === sent) {
-      try { sessionStorage.removeItem(KEY); } catch (e) { /* private mode */ }
-      t = await ask();
+    let sent = token();
+    let res = await fetch(url, withHeader(options, sent));
+    for (let tries = 0; res.status === 401 && tries < 3; ++tries) {
+      // A token given (to another request's question) since this one was sent: use it. None, or
+      // the one refused: ask, or wait for the question another request is asking.
+      let t = token();
+      if (!t || t === sent) {
+        if (t) {
+          try { sessionStorage.removeItem(KEY); } catch (e) { /* private mode */ }
+        }
+        t = await ask(sent !== '');
+      }
+      if (!t) return res;
+      sent = t;
+      res = await fetch(url, withHeader(options, t));
     }
-    if (!t) return res;
-    return fetch(url, withHeader(options, t));
+    return res;
   }
 
   // Links to a run's files: a plain navigation cannot send the header, so with a token the
