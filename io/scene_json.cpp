@@ -69,7 +69,8 @@ std::string format_number(double x) {
 // terminal. (nlohmann prints NaN as null, hence the special case.)
 std::string describe(const json& v) {
   if (v.is_number_float() && !std::isfinite(v.get<double>())) return format_number(v.get<double>());
-  std::string text = v.dump();
+  // Invalid UTF-8 in a string (a --set value) is shown replaced, not thrown on.
+  std::string text = v.dump(-1, ' ', false, json::error_handler_t::replace);
   constexpr std::size_t kMax = 60;
   if (text.size() > kMax) text = text.substr(0, kMax - 3) + "...";
   return text;
@@ -1032,6 +1033,14 @@ Scene read_run_scene(const std::string& run_dir) {
 }
 
 void apply_set(nlohmann::json& j, const std::string& assignment) {
+  // A scene is JSON text, which is UTF-8: an assignment that is not would make a scene that
+  // cannot be written (scene.json) or shown in a message.
+  try {
+    (void)json(assignment).dump();
+  } catch (const json::type_error&) {
+    fail(json(assignment).dump(-1, ' ', false, json::error_handler_t::replace),
+         "not valid UTF-8 text (a scene's keys and values are JSON text)");
+  }
   const std::size_t eq = assignment.find('=');
   if (eq == std::string::npos) {
     fail(assignment, "expected KEY.PATH=VALUE, e.g. time_step=0.0005 or stages.1.duration=30");

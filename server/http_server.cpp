@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "analysis/discharge.hpp"
+#include "io/json_text.hpp"
 #include "io/scene_json.hpp"
 #include "render/run_renders.hpp"
 #include "run/probe.hpp"
@@ -34,7 +35,7 @@ namespace {
 
 void send_json(Response& res, int status, const json& j) {
   res.status = status;
-  res.set_content(j.dump(), "application/json");
+  res.set_content(json_text(j), "application/json");
 }
 
 void send_error(Response& res, int status, const std::string& message) {
@@ -73,7 +74,7 @@ std::optional<double> time_param(const Request& req) {
   char* end = nullptr;
   const double t = std::strtod(v.c_str(), &end);
   if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(t)) {
-    throw ServiceError(400, "t: must be a number (a discharge time), got " + json(v).dump());
+    throw ServiceError(400, "t: must be a number (a discharge time), got " + quoted(v));
   }
   return t;
 }
@@ -86,7 +87,7 @@ std::uint64_t offset_param(const Request& req) {
   const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
   if (v.empty() || ec != std::errc() || end != v.data() + v.size()) {
     throw ServiceError(400, "from: must be a byte offset (a whole number >= 0, an earlier "
-                            "answer's next), got " + json(v).dump());
+                            "answer's next), got " + quoted(v));
   }
   return x;
 }
@@ -432,7 +433,7 @@ void HttpServer::Impl::routes() {
                  const std::string name = list.substr(start, comma - start);
                  if (std::find(c.columns.begin(), c.columns.end(), name) == c.columns.end()) {
                    throw ServiceError(400, "columns: series.csv has no column " +
-                                               json(name).dump());
+                                               quoted(name));
                  }
                  wanted.push_back(name);
                  start = comma + 1;
@@ -530,7 +531,7 @@ void HttpServer::Impl::routes() {
              if (!is_image_kind(kind)) {
                std::string kinds;
                for (const std::string& k : image_kinds()) kinds += (kinds.empty() ? "" : ", ") + k;
-               throw ServiceError(404, "no image kind " + json(kind).dump() + " (kinds: " + kinds + ")");
+               throw ServiceError(404, "no image kind " + quoted(kind) + " (kinds: " + kinds + ")");
              }
              render_file(req, res, RenderWorker::What::Image, kind, "image/png");
            }));

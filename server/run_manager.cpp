@@ -7,6 +7,7 @@
 #include <string_view>
 #include <system_error>
 
+#include "io/json_text.hpp"
 #include "run/run.hpp"
 #include "run/replay.hpp"
 #include "server/run_id.hpp"
@@ -223,7 +224,7 @@ LoadedScene RunManager::scene_from_body(const json& body) const {
     if (!is_preset_name(name) || std::find(names.begin(), names.end(), name) == names.end()) {
       std::string known;
       for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
-      throw ServiceError(400, "preset: unknown preset " + json(name).dump() + " (bundled: " +
+      throw ServiceError(400, "preset: unknown preset " + quoted(name) + " (bundled: " +
                                   known + ")");
     }
     try {
@@ -395,7 +396,7 @@ std::shared_ptr<Run> RunManager::find(const std::string& id) const {
 
 std::shared_ptr<Run> RunManager::get(const std::string& id) const {
   std::shared_ptr<Run> run = find(id);
-  if (!run) throw ServiceError(404, "no run " + json(id).dump());
+  if (!run) throw ServiceError(404, "no run " + quoted(id));
   return run;
 }
 
@@ -520,7 +521,7 @@ json RunManager::resume_stopped(const std::shared_ptr<Run>& run) {
   }
   std::lock_guard<std::mutex> lock(m_);
   if (shutting_down_) throw ServiceError(503, "the service is shutting down");
-  if (runs_.count(run->id) == 0) throw ServiceError(404, "no run " + json(run->id).dump());
+  if (runs_.count(run->id) == 0) throw ServiceError(404, "no run " + quoted(run->id));
   if (active_ >= opt_.max_concurrent && static_cast<int>(queue_.size()) >= opt_.max_queued) {
     throw ServiceError(503, std::to_string(queue_.size()) + " runs are already waiting (the " +
                                 "limit, hopper serve --max-queued); try again later");
@@ -585,7 +586,7 @@ void RunManager::remove(const std::string& id) {
   std::shared_ptr<Run> run = get(id);
   {
     std::lock_guard<std::mutex> lock(m_);
-    if (runs_.erase(id) == 0) throw ServiceError(404, "no run " + json(id).dump());
+    if (runs_.erase(id) == 0) throw ServiceError(404, "no run " + quoted(id));
     auto q = std::find(queue_.begin(), queue_.end(), run);
     if (q != queue_.end()) queue_.erase(q);
   }

@@ -856,6 +856,23 @@ TEST(ApplySet, ValuesAreJsonOrElseStrings) {
                  "expected a number, got string \"NaN\"");
 }
 
+// Found by fuzz/fuzz_scene: a value that is not UTF-8 became a string that no message (and no
+// scene.json) could be written with (nlohmann::json::dump threw type_error 316).
+TEST(ApplySet, TextThatIsNotUtf8IsRefused) {
+  json j = hopper_scene();
+  try {
+    apply_set(j, "stages.1.duration=\xf5\xff\xfe");
+    FAIL() << "accepted";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("UTF-8"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(j, hopper_scene()) << "nothing changed";
+  // A refused value of another type is shown with the bytes replaced, not thrown on.
+  json k = hopper_scene();
+  k["time_step"] = std::string("\xf5x");
+  expect_refused(k, "time_step", "expected a number");
+}
+
 TEST(ApplySet, NumericStepsIndexArrays) {
   json j = with(hopper_scene(), {R"(stages=[{"duration": 1}, {"duration": 2}])"});
   apply_set(j, "stages.1.duration=30");

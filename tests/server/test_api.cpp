@@ -353,5 +353,26 @@ TEST(Api, ClientLeavingMidDownload) {
   EXPECT_EQ(c->Delete("/api/runs/" + other)->status, 204);
 }
 
+
+// Found by fuzz/fuzz_http: a path (or a run id, a query value) that is not UTF-8 made the JSON
+// error answer throw in the error handler, which ended the service. Now: a JSON error with the
+// bytes replaced, and the service goes on.
+TEST(Api, BytesThatAreNotUtf8AreAnsweredAsJsonErrors) {
+  TestServer s;
+  for (const std::string& target : {std::string("/\xc5\xc5/api/runs"), std::string("/api/runs/\xff\xfe"),
+                                   std::string("/api/runs/\xc5\xc5\xc5\xc5\xc5\xc5\xc5\xc5\xc5\xc5\xc5\xc5/frames"),
+                                   std::string("/api/runs/000000000000/images/\xe2\x28\xa1.png")}) {
+    const std::string answer = raw_get(s.port(), target);
+    const int status = raw_status(answer);
+    EXPECT_TRUE(status == 404 || status == 400) << answer;
+    const json j = json::parse(raw_body(answer), nullptr, false);
+    EXPECT_TRUE(j.is_object() && j.contains("error")) << answer;
+  }
+  auto c = s.client();
+  auto r = c->Get("/api/health");
+  ASSERT_TRUE(r) << "the service is gone";
+  EXPECT_EQ(r->status, 200);
+}
+
 }  // namespace
 }  // namespace hopper::test
