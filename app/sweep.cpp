@@ -179,14 +179,8 @@ std::string trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-// A value's JSON, as apply_set reads it: JSON when it parses, else the text as a string.
-json value_json(const std::string& text) {
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error&) {
-    return json(text);
-  }
-}
+// A value's JSON, as apply_set reads it.
+json value_json(const std::string& text) { return parse_set_value(text); }
 
 double load_average() {
   std::ifstream in("/proc/loadavg");

@@ -913,6 +913,9 @@ json parse_json_file(const std::string& path) {
       detail = detail.substr(close + 2);
     }
     fail("", path + ": invalid JSON: " + detail);
+  } catch (const json::out_of_range& e) {
+    fail("", path + ": invalid JSON: a number beyond the range of a double (" +
+                 std::string(e.what()) + ")");
   }
 }
 
@@ -947,13 +950,7 @@ std::vector<std::string> split_key_path(const std::string& path) {
   return steps;
 }
 
-json parse_set_value(const std::string& text) {
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error&) {
-    return text;  // `name=x`: not JSON, so the string itself
-  }
-}
+
 
 // One field of a text particle file as a number; nullopt if it is not one.
 std::optional<double> parse_field(std::string_view field) {
@@ -1030,6 +1027,17 @@ Scene read_run_scene(const std::string& run_dir) {
   ParseOptions options;
   options.read_particle_files = false;
   return parse_scene(parse_json_file(path), run_dir, options).scene;
+}
+
+json parse_set_value(const std::string& text) {
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error&) {
+    return text;  // `name=x`: not JSON, so the string itself
+  } catch (const json::out_of_range&) {
+    // Found by fuzz/fuzz_scene: 1e999 escaped as a json::out_of_range.
+    fail(text, "a number beyond the range of a double");
+  }
 }
 
 void apply_set(nlohmann::json& j, const std::string& assignment) {

@@ -79,6 +79,9 @@ LoadedScene load_scene_file(const std::string& path, const std::vector<std::stri
 // (`stages.1.duration=30`) and must be in range. Missing intermediate objects are created; a
 // missing array is not. Throws SceneError naming the path; on error j is left unchanged.
 void apply_set(nlohmann::json& j, const std::string& assignment);
+// The value of an assignment as apply_set reads it: JSON when it parses, else the text as a
+// string. Throws SceneError for a number beyond the range of a double.
+nlohmann::json parse_set_value(const std::string& text);
 
 // A text particle file: one particle per line, columns x y z diameter separated by whitespace or
 // commas; '#' starts a comment; the first non-comment line may be a header (anything that does not

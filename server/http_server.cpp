@@ -331,7 +331,7 @@ void HttpServer::Impl::routes() {
               json body;
               try {
                 body = json::parse(req.body);
-              } catch (const json::parse_error& e) {
+              } catch (const json::exception& e) {  // parse_error, out_of_range (1e999)
                 throw ServiceError(400, std::string("malformed JSON: ") + e.what());
               }
               const std::string id = runs.create(body);

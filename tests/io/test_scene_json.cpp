@@ -873,6 +873,17 @@ TEST(ApplySet, TextThatIsNotUtf8IsRefused) {
   expect_refused(k, "time_step", "expected a number");
 }
 
+// Found by fuzz/fuzz_scene: a number beyond a double escaped as json::out_of_range.
+TEST(ApplySet, ANumberBeyondADoubleIsRefused) {
+  json j = hopper_scene();
+  try {
+    apply_set(j, "time_step=22e5222223");
+    FAIL() << "accepted";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("beyond the range of a double"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ApplySet, NumericStepsIndexArrays) {
   json j = with(hopper_scene(), {R"(stages=[{"duration": 1}, {"duration": 2}])"});
   apply_set(j, "stages.1.duration=30");
