@@ -10,6 +10,8 @@ endif()
 
 set(HOPPER_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread")
 option(HOPPER_NATIVE "Tune for this machine's CPU (-march=native)" ON)
+# fuzz/: libFuzzer targets (scripts/fuzz.sh builds them with clang, ASan and UBSan).
+option(HOPPER_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED)
@@ -26,7 +28,10 @@ set(HOPPER_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-con
 # translation unit that instantiated it, so results would differ between machines, between
 # the portable and the native build, and even between two programs linking the same library
 # (the test binary's copy of an inline contact-law instantiation against hopper's).
-set(HOPPER_OPT -fno-math-errno -ffp-contract=off)
+# HOPPER_FP_CONTRACT=fast builds the contracted variant, only to measure what "off" costs
+# (bench/results/determinism-cost-*.md); results then depend on the machine and the build.
+set(HOPPER_FP_CONTRACT "off" CACHE STRING "-ffp-contract= (off: the same bits everywhere)")
+set(HOPPER_OPT -fno-math-errno -ffp-contract=${HOPPER_FP_CONTRACT})
 if(CMAKE_BUILD_TYPE STREQUAL "Release" AND HOPPER_NATIVE)
   list(APPEND HOPPER_OPT -march=native)
 endif()
@@ -36,6 +41,16 @@ if(HOPPER_SANITIZE)
   list(APPEND HOPPER_WARNINGS -Wno-maybe-uninitialized)
   add_compile_options(-fsanitize=${HOPPER_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${HOPPER_SANITIZE})
+endif()
+
+if(HOPPER_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "HOPPER_FUZZ needs clang: cmake -DCMAKE_CXX_COMPILER=clang++ ...")
+  endif()
+  # Coverage for the fuzzer in every library; clang's warnings differ from GCC's, whose build
+  # keeps them errors.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  list(APPEND HOPPER_WARNINGS -Wno-error)
 endif()
 
 function(hopper_target t)
@@ -132,3 +147,6 @@ target_compile_definitions(hopper_server_load PRIVATE
 
 enable_testing()
 add_subdirectory(tests)
+if(HOPPER_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -82,7 +82,6 @@ std::string exchange(int port, const std::string& request) {
   timeval tv{20, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   ::send(fd, request.data(), request.size(), MSG_NOSIGNAL);
-  ::shutdown(fd, SHUT_WR);
   std::string out;
   char buf[8192];
   for (;;) {

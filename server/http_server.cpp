@@ -42,27 +42,35 @@ void send_error(Response& res, int status, const std::string& message) {
   send_json(res, status, {{"error", message}});
 }
 
-// Every handler answers its failures as JSON with the status they call for.
+// Every handler answers its failures as JSON with the status they call for, whole: httplib
+// cuts a routed answer's body to the Range a request asked for, whatever its status (found by
+// fuzz/fuzz_http: a 404 for /api/runs/BAD/snapshots.h5 with "Range: bytes=0-99" sent the first
+// 100 bytes of its JSON), so an error answer drops the request's ranges first. The Request is
+// httplib's own non-const object, handed to handlers as const.
 httplib::Server::Handler guarded(httplib::Server::Handler h) {
   return [h = std::move(h)](const Request& req, Response& res) {
+    const auto error = [&](int status, const std::string& message) {
+      const_cast<Request&>(req).ranges.clear();
+      send_error(res, status, message);
+    };
     try {
       h(req, res);
     } catch (const ServiceError& e) {
-      send_error(res, e.status, e.what());
+      error(e.status, e.what());
     } catch (const SceneError& e) {
-      send_error(res, 400, e.what());
+      error(400, e.what());
     } catch (const RenderInputError& e) {
-      send_error(res, 404, e.what());
+      error(404, e.what());
     } catch (const ProbeNoFields& e) {
-      send_error(res, 404, e.what());
+      error(404, e.what());
     } catch (const ProbeParameterError& e) {
-      send_error(res, 400, e.what());
+      error(400, e.what());
     } catch (const json::exception& e) {
       // A request body of an unexpected shape that got past the checks.
-      send_error(res, 400, e.what());
+      error(400, e.what());
     } catch (const std::exception& e) {
       std::cerr << "hopper serve: " << req.method << " " << req.path << ": " << e.what() << "\n";
-      send_error(res, 500, e.what());
+      error(500, e.what());
     }
   };
 }

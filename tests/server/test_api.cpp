@@ -374,5 +374,18 @@ TEST(Api, BytesThatAreNotUtf8AreAnsweredAsJsonErrors) {
   EXPECT_EQ(r->status, 200);
 }
 
+// Found by fuzz/fuzz_http: an error answer to a request with a Range header was cut to the
+// range (httplib applies it to any routed answer), leaving half a JSON object.
+TEST(Api, AnErrorAnswerIsWholeWhateverRangeWasAsked) {
+  TestServer s;
+  const std::string answer =
+      raw_http(s.port(), "GET /api/runs/000000000000/snapshots.h5 HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                         "Range: bytes=0-9\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(raw_status(answer), 404) << answer;
+  const json j = json::parse(raw_body(answer), nullptr, false);
+  EXPECT_TRUE(j.is_object() && j.contains("error")) << answer;
+  EXPECT_EQ(answer.find("Content-Range"), std::string::npos) << answer;
+}
+
 }  // namespace
 }  // namespace hopper::test
