@@ -327,6 +327,7 @@ void Averager::finish(const std::function<void()>& on_wait, double period,
 }
 
 void Averager::stop() {
+  cancel_.store(true);
   {
     std::lock_guard lk(m_);
     abandon_ = true;
@@ -383,6 +384,8 @@ void Averager::run() {
       std::lock_guard lk(m_);
       if (!abandon_) status_.frames_requested = status_.frames_written + status_.frames_skipped;
     }
+  } catch (const FrameCancelled&) {
+    // stop(): abandoned, not failed
   } catch (const std::exception& e) {
     std::lock_guard lk(m_);
     failed_ = true;
@@ -517,7 +520,7 @@ void Averager::emit(std::size_t f) {
   const double time = T + (nearest->time - nearest->discharge_time);
   AveragedFrame frame;
   const auto started = clock_type::now();
-  frame.fields = compute_frame(samples, opt_.settings, opt_.density, time, T);
+  frame.fields = compute_frame(samples, opt_.settings, opt_.density, time, T, &cancel_);
   const double took = std::chrono::duration<double>(clock_type::now() - started).count();
   {
     std::lock_guard lk(m_);

@@ -218,7 +218,8 @@ class Averager {
   void finish(const std::function<void()>& on_wait = {}, double period = 0.5,
               std::optional<double> end = std::nullopt);
   // Abandons the samples not yet averaged and the open windows; returns when the thread has
-  // ended (after the frame it may be computing). Frames already written stay.
+  // ended (the frame it may be computing is cancelled within one probe's work and not
+  // written). Frames already written stay.
   void stop();
 
   AveragerStatus status() const;
@@ -250,6 +251,8 @@ class Averager {
   bool closed_ = false, abandon_ = false, failed_ = false;
   std::string error_;
   FailureKind error_kind_ = FailureKind::InputOutput;
+  // Set by stop(): the frame being computed gives up (compute_frame's cancel flag).
+  std::atomic<bool> cancel_{false};
   std::thread thread_;
 };
 

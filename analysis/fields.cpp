@@ -522,7 +522,9 @@ void totals(Frame& f, const FieldSelection& sel) {
 }  // namespace
 
 FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const AveragingSettings& s,
-                         double density, double time, double discharge_time) {
+                         double density, double time, double discharge_time,
+                         const std::atomic<bool>* cancel) {
+  const auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
   if (!s.symmetric_two_point && s.azimuthal_samples < 1)
     throw std::invalid_argument("compute_frame: azimuthal_samples must be at least 1");
   FieldFrame f;
@@ -541,6 +543,7 @@ FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const Avera
   const int na = s.symmetric_two_point ? 2 : s.azimuthal_samples;
   std::vector<double> cs(na), sn(na);
   for (int k = 0; k < na; ++k) {
+    if ((k & 0xffff) == 0 && cancelled()) throw FrameCancelled();
     const double th = 2 * std::numbers::pi * k / na;
     cs[k] = k == 0 ? 1 : (2 * k == na ? -1 : std::cos(th));
     sn[k] = k == 0 || 2 * k == na ? 0 : std::sin(th);
@@ -549,6 +552,7 @@ FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const Avera
   const auto points = static_cast<std::int64_t>(f.nr * f.nz);
 #pragma omp parallel for schedule(dynamic, 1)
   for (std::int64_t p = 0; p < points; ++p) {
+    if (cancelled()) continue;  // an OpenMP loop cannot be left: the rest is skipped
     const std::size_t iz = static_cast<std::size_t>(p) / f.nr,
                       ir = static_cast<std::size_t>(p) % f.nr;
     const double r = f.r[ir], z = f.z[iz];
@@ -556,15 +560,16 @@ FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const Avera
     if (r == 0) {  // the probes coincide on the axis: one evaluation, every basis
       engine.sums_at(Vec3(0, 0, z), sums);
       const PointValues v = finish(sums);
-      for (int k = 0; k < na; ++k)
+      for (int k = 0; k < na && !cancelled(); ++k)
         accumulate(f, sel, static_cast<std::size_t>(p), v, cs[k], sn[k], weight);
     } else {
-      for (int k = 0; k < na; ++k) {
+      for (int k = 0; k < na && !cancelled(); ++k) {
         engine.sums_at(Vec3(r * cs[k], r * sn[k], z), sums);
         accumulate(f, sel, static_cast<std::size_t>(p), finish(sums), cs[k], sn[k], weight);
       }
     }
   }
+  if (cancelled()) throw FrameCancelled();
   totals(f, sel);
   return f;
 }

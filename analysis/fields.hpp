@@ -7,7 +7,9 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <atomic>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -73,8 +75,19 @@ struct WeightedSample {
 // Cost: the particles and contact branches (by midpoint) of each sample sit in cell grids, so
 // each probe visits only what lies near its support; probe points run in parallel (OpenMP),
 // each written by one iteration, so the result does not depend on the thread count.
+//
+// Cancel: when `cancel` is given and becomes true, the grid points not yet begun are skipped and
+// the probe loop of each one under way ends at its next azimuth; compute_frame then throws
+// FrameCancelled (a stop or a delete of the run: the frame is not written, within one probe's
+// work of the flag).
 FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const AveragingSettings& s,
-                         double density, double time, double discharge_time);
+                         double density, double time, double discharge_time,
+                         const std::atomic<bool>* cancel = nullptr);
+
+// compute_frame gave up because its cancel flag was set.
+struct FrameCancelled : std::runtime_error {
+  FrameCancelled() : std::runtime_error("the frame was cancelled") {}
+};
 
 // The fields at arbitrary points in the Cartesian basis (x, y, z), without transform or
 // azimuthal average: what compute_frame evaluates at each probe. Arrays as in FieldFrame, one

@@ -147,7 +147,7 @@ nlohmann::json to_json(const RenderQueueStatus& s) {
   return {{"queued", s.queued},         {"images_written", s.images_written},
           {"files_written", s.files_written}, {"busy_seconds", s.busy_seconds},
           {"wait_seconds", s.wait_seconds}, {"errors", s.errors},
-          {"done", s.done}};
+          {"cancelled", s.cancelled},       {"done", s.done}};
 }
 
 nlohmann::json to_json(const AveragerStatus& a, double run_wall_seconds) {

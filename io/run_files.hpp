@@ -63,6 +63,7 @@ struct RenderQueueStatus {
   double busy_seconds = 0;          // wall time spent drawing and writing [s]
   double wait_seconds = 0;          // time push waited for room [s]
   std::vector<std::string> errors;  // "force_network at 10: ..." (a failure does not stop the run)
+  int cancelled = 0;                // jobs dropped by a stop of the run (RenderQueue::cancel)
   bool done = false;
 };
 nlohmann::json to_json(const RenderQueueStatus& s);

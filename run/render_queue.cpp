@@ -7,8 +7,12 @@
 
 namespace hopper {
 
-RenderQueue::RenderQueue(std::string run_dir, RenderSettings settings, std::size_t capacity)
-    : run_dir_(std::move(run_dir)), settings_(std::move(settings)), capacity_(std::max<std::size_t>(1, capacity)) {
+RenderQueue::RenderQueue(std::string run_dir, RenderSettings settings, std::size_t capacity,
+                         const std::atomic<bool>* stop)
+    : run_dir_(std::move(run_dir)),
+      settings_(std::move(settings)),
+      capacity_(std::max<std::size_t>(1, capacity)),
+      stop_(stop) {
   thread_ = std::thread([this] { run(); });
 }
 
@@ -18,15 +22,23 @@ void RenderQueue::push(std::function<void()> job) {
   using clock = std::chrono::steady_clock;
   std::unique_lock lk(m_);
   const auto started = clock::now();
-  changed_.wait(lk, [&] { return jobs_.size() < capacity_ || closing_; });
+  // Polled: a stop of the run ends the wait (the job is then dropped).
+  while (!changed_.wait_for(lk, std::chrono::milliseconds(50),
+                            [&] { return jobs_.size() < capacity_ || closing_; })) {
+    if (stopping()) break;
+  }
   status_.wait_seconds += std::chrono::duration<double>(clock::now() - started).count();
-  if (closing_) return;
+  if (closing_ || stopping()) {
+    ++status_.cancelled;
+    return;
+  }
   jobs_.push_back(std::move(job));
   status_.queued = jobs_.size() + (busy_ ? 1 : 0);
   changed_.notify_all();
 }
 
 void RenderQueue::attempt(const std::string& what, double t, const std::function<void()>& work) {
+  if (stopping()) return;
   try {
     work();
   } catch (const std::exception& e) {
@@ -90,6 +102,10 @@ void RenderQueue::run() {
     {
       std::unique_lock lk(m_);
       changed_.wait(lk, [&] { return !jobs_.empty() || closing_; });
+      if (stopping()) {  // the run was stopped: what is queued is dropped
+        status_.cancelled += static_cast<int>(jobs_.size());
+        jobs_.clear();
+      }
       if (jobs_.empty()) break;  // closing, and nothing left
       job = std::move(jobs_.front());
       jobs_.pop_front();
@@ -121,6 +137,16 @@ void RenderQueue::finish() {
     changed_.notify_all();
   }
   if (thread_.joinable()) thread_.join();
+}
+
+void RenderQueue::cancel() {
+  cancelled_.store(true);
+  std::lock_guard lk(m_);
+  status_.cancelled += static_cast<int>(jobs_.size());
+  jobs_.clear();
+  closing_ = true;
+  status_.queued = busy_ ? 1 : 0;
+  changed_.notify_all();
 }
 
 RenderQueueStatus RenderQueue::status() const {

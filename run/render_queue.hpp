@@ -3,6 +3,7 @@
 // the drawing (render/run_renders.hpp draws). VTK-free: the run links this without VTK headers.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <functional>
@@ -22,7 +23,9 @@ namespace hopper {
 // Failures are collected in status().errors, never thrown.
 class RenderQueue {
  public:
-  RenderQueue(std::string run_dir, RenderSettings settings, std::size_t capacity = 4);
+  // stop: the run's stop flag, if any; once set the queue behaves as after cancel().
+  RenderQueue(std::string run_dir, RenderSettings settings, std::size_t capacity = 4,
+              const std::atomic<bool>* stop = nullptr);
   ~RenderQueue();  // finish()
   RenderQueue(const RenderQueue&) = delete;
   RenderQueue& operator=(const RenderQueue&) = delete;
@@ -34,6 +37,11 @@ class RenderQueue {
   void push_fields(std::shared_ptr<const FieldFrame> f);
   // Waits until every queued job is done and ends the thread. Idempotent.
   void finish();
+  // A stop of the run: the jobs not begun are dropped (counted in status().cancelled), the job
+  // under way ends after the image or file it is drawing, push returns at once from now on.
+  // Then finish() returns within one image's or file's work. (A stopped run's missing images
+  // are drawn by hopper resume.)
+  void cancel();
   RenderQueueStatus status() const;
   const RenderSettings& settings() const { return settings_; }
 
@@ -49,6 +57,9 @@ class RenderQueue {
   std::condition_variable changed_;
   std::deque<std::function<void()>> jobs_;
   bool busy_ = false, closing_ = false;
+  std::atomic<bool> cancelled_{false};  // read between the images of a job
+  const std::atomic<bool>* stop_ = nullptr;
+  bool stopping() const { return cancelled_.load() || (stop_ && stop_->load()); }
   RenderQueueStatus status_;
   std::thread thread_;
 };

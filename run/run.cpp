@@ -41,6 +41,7 @@ struct RunOutputs {
   std::optional<SnapshotWriter> snapshots;  // snapshots.h5, shared by snapshots and images
   std::unique_ptr<RenderQueue> renders;     // the render thread
   std::vector<std::unique_ptr<Output>> list;
+  CheckpointOutput* checkpoint = nullptr;   // the last of the list
 };
 
 RunOutputs make_outputs(const Scene& scene, const RunOptions& opt, int threads,
@@ -48,7 +49,9 @@ RunOutputs make_outputs(const Scene& scene, const RunOptions& opt, int threads,
   const fs::path dir(opt.out_dir);
   RunOutputs o;
   const RenderSettings render = render_settings(scene);
-  if (!render.times.empty()) o.renders = std::make_unique<RenderQueue>(opt.out_dir, render);
+  if (!render.times.empty()) {
+    o.renders = std::make_unique<RenderQueue>(opt.out_dir, render, 4, opt.stop);
+  }
   // Made for the images' snapshots too, even without regular snapshots, so that the service
   // finds what they were drawn from.
   if (scene.output.snapshot_interval > 0 || o.renders) {
@@ -147,6 +150,7 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
   };
   outputs.list.push_back(std::make_unique<CheckpointOutput>(
       checkpoint_path(opt.out_dir), scene.output.checkpoint_interval, collect, from));
+  outputs.checkpoint = static_cast<CheckpointOutput*>(outputs.list.back().get());
 
   // Every output looks at the step: the start, or the step just taken.
   std::size_t last_stage = runner.stage_index();
@@ -186,6 +190,23 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
     if (!st.failure) st.failure = e.kind;
   };
 
+  // The disk: the run directory's budget and the free space left (run/disk_budget.hpp).
+  const bool watch_disk = opt.disk.max_output_bytes > 0 || opt.disk.min_free_bytes > 0;
+  bool disk_failed = false;
+  auto last_disk_check = clock::now();
+  const auto check_disk = [&] {
+    if (!watch_disk) return;
+    if (std::chrono::duration<double>(clock::now() - last_disk_check).count() <
+        opt.disk_check_period) {
+      return;
+    }
+    last_disk_check = clock::now();
+    if (const std::optional<std::string> why = disk_problem(opt.out_dir, opt.disk)) {
+      disk_failed = true;
+      throw IoError(*why);
+    }
+  };
+
   try {
     // A resumed run's outputs have seen the checkpoint's step already.
     if (!from) look(true);
@@ -196,6 +217,7 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
         st.state = RunState::Stopped;
         break;
       }
+      check_disk();
       if (opt.pause && opt.pause->load(std::memory_order_relaxed)) {
         wait_while_paused();
         continue;  // checks stop again
@@ -213,13 +235,20 @@ RunStatus execute(const LoadedScene& loaded, const RunOptions& opt, const Checkp
   } catch (const Failure& e) {
     fail(e);
   }
+  // A stopped run (or one that failed for the disk) ends at once: the render thread drops
+  // what is queued first, so that nothing (the averaging thread handing it a frame) waits for
+  // its drawing; a deleted one, or one out of disk, writes no checkpoint.
+  const bool discarded = opt.discard && opt.discard->load();
+  const bool abandon = st.state == RunState::Stopped || disk_failed || discarded;
+  if (abandon && outputs.renders) outputs.renders->cancel();
+  if (disk_failed || discarded) outputs.checkpoint->skip_final();
   // In the reverse order of the list: the checkpoint of a stopped run; the averager computes
   // the windows still open (unless the run was stopped) and hands their frames to the render
   // thread, which then draws what is still queued; the packing is measured if no stage opened
   // the orifice.
   for (auto it = outputs.list.rbegin(); it != outputs.list.rend(); ++it) {
     try {
-      (*it)->finish(st.state == RunState::Stopped, publish);
+      (*it)->finish(abandon || (opt.stop && opt.stop->load()), publish);
     } catch (const Failure& e) {
       fail(e);
     }

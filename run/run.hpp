@@ -13,6 +13,7 @@
 
 #include "io/run_files.hpp"
 #include "io/scene_json.hpp"
+#include "run/disk_budget.hpp"
 #include "sim/snapshot.hpp"
 
 namespace hopper {
@@ -23,7 +24,18 @@ struct RunOptions {
   // Called with the live status at least every `status_period` wall seconds and at the end.
   std::function<void(const RunStatus&)> on_status;
   double status_period = 0.5;
-  const std::atomic<bool>* stop = nullptr;  // set to stop early (state stopped)
+  // Set to stop early (state stopped). Whatever the run is doing, it ends within about a
+  // second: the loop checks it between steps, the averaging thread cancels the frame it is
+  // computing, the render thread drops what is queued and ends after the image it draws.
+  const std::atomic<bool>* stop = nullptr;
+  // Set with `stop` when the run's files are about to be removed (a delete): no checkpoint is
+  // written at the stop, nothing more is drawn or averaged.
+  const std::atomic<bool>* discard = nullptr;
+  // The run directory's budget and the free space its disk must keep (run/disk_budget.hpp),
+  // looked at every disk_check_period wall seconds; past either the run fails (input/output)
+  // with a message saying which, and writes no final checkpoint.
+  DiskLimits disk;
+  double disk_check_period = 0.25;
   // While set, the simulation waits between steps (state paused; status.json and on_status
   // still updated every status_period); cleared, it goes on from the same step. Stopping a
   // paused run works.

@@ -36,7 +36,7 @@ void CheckpointOutput::step(StepContext& ctx) {
 
 // A stopped run is continued from where it stopped.
 void CheckpointOutput::finish(bool stopped, const std::function<void()>&) {
-  if (stopped) write();
+  if (stopped && !skip_final_) write();
 }
 
 void CheckpointOutput::save(Checkpoint& c) const {

@@ -22,6 +22,8 @@ class CheckpointOutput : public Output {
   void finish(bool stopped, const std::function<void()>& publish) override;
   void status(RunStatus& st) const override;
   void save(Checkpoint& c) const override;
+  // No checkpoint at the stop: the run is being deleted, or its disk is full.
+  void skip_final() { skip_final_ = true; }
 
  private:
   void write();
@@ -34,6 +36,7 @@ class CheckpointOutput : public Output {
   double last_time_ = -1;  // simulation time of the last one written [sqrt(d/g)]
   std::int64_t last_step_ = -1;
   std::int64_t last_bytes_ = 0;
+  bool skip_final_ = false;
 };
 
 }  // namespace hopper

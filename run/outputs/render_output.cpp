@@ -76,9 +76,13 @@ void RenderOutput::step(StepContext& ctx) {
   queue_.push_snapshot(std::move(s));
 }
 
-// The images and files still queued are drawn; a failure among them is in status.json
-// ("render.errors") and does not fail the run.
-void RenderOutput::finish(bool, const std::function<void()>&) { queue_.finish(); }
+// The images and files still queued are drawn (dropped when the run was stopped: hopper resume
+// draws them); a failure among them is in status.json ("render.errors") and does not fail the
+// run.
+void RenderOutput::finish(bool stopped, const std::function<void()>&) {
+  if (stopped) queue_.cancel();
+  queue_.finish();
+}
 
 void RenderOutput::status(RunStatus& st) const { st.extra["render"] = to_json(queue_.status()); }
 
