@@ -1,4 +1,5 @@
 // hopper: the command line (SPEC.md "Command line").
+#include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <functional>
@@ -11,6 +12,7 @@
 #include "app/bench.hpp"
 #include "app/cli.hpp"
 #include "app/progress.hpp"
+#include "run/estimate.hpp"
 #include "run/run.hpp"
 #include "run/probe.hpp"
 #include "run/replay.hpp"
@@ -35,7 +37,7 @@ const char* kUsage =
     "usage:\n"
     "  hopper run SCENE.json [--out DIR] [--set KEY.PATH=VALUE]... [--threads K]\n"
     "  hopper resume RUN_DIR [--threads K]\n"
-    "  hopper validate SCENE.json [--set KEY.PATH=VALUE]...\n"
+    "  hopper validate SCENE.json [--set KEY.PATH=VALUE]... [--json]\n"
     "  hopper bench [SCENE.json] [--steps N] [--threads K] [--repeat R] [--effects] [--averaging]\n"
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
@@ -44,6 +46,8 @@ const char* kUsage =
     "               [--out DIR] [--threads K] [--set KEY.PATH=VALUE]...   (hopper sweep --help)\n"
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
     "               [--max-runs N] [--max-particles N] [--max-body BYTES] [--threads K]\n"
+    "               [--max-work S] [--max-output-bytes B] [--max-stop-latency S]\n"
+    "               [--min-free-bytes B]\n"
     "               [--scenes DIR] [--web DIR] [--http-threads N] [--start PRESET]\n"
     "exit codes: 0 done, 1 stopped or an input/output failure, 2 invalid scene or usage,\n"
     "  3 numerical failure\n";
@@ -76,6 +80,14 @@ int cmd_validate(const hopper::Args& a) {
   chosen["gravity"] = s.scene.effects.gravity;
   out["contact_loops"] = chosen;
   out["particle_count"] = sim.particles().size();
+  // What it will cost (run/estimate.hpp): on stdout in the JSON, for a person on stderr.
+  const hopper::CostEstimate estimate = hopper::estimate_cost(s.scene);
+  out["estimate"] = hopper::to_json(estimate);
+  std::cerr << hopper::describe(estimate);
+  if (a.has("json")) {
+    std::cout << out["estimate"].dump(2) << "\n";
+    return 0;
+  }
   out["safe_time_step"] = sim.safe_time_step();
   if (s.scene.time_step > sim.safe_time_step()) {
     out["warnings"] = {"time_step " + std::to_string(s.scene.time_step) +
@@ -263,6 +275,24 @@ int cmd_serve(const hopper::Args& a) {
   opt.runs.max_runs = static_cast<int>(bounded("max-runs", 200, 1, 100000));
   opt.runs.max_particles = bounded("max-particles", 200000, 1, 100000000);
   opt.runs.threads = static_cast<int>(bounded("threads", 0, 0, 1024));
+  // What a scene may cost (run/estimate.hpp): 0 turns a limit off.
+  const auto number = [&](const char* flag, double def) {
+    const std::string v = a.get(flag, "");
+    if (v.empty()) return def;
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (end != v.c_str() + v.size() || !(x >= 0) || !std::isfinite(x)) {
+      throw hopper::UsageError(std::string("--") + flag + " must be a number >= 0, got " + v);
+    }
+    return x;
+  };
+  const hopper::server::ManagerOptions defaults;
+  opt.runs.max_work_seconds = number("max-work", defaults.max_work_seconds);
+  opt.runs.max_output_bytes =
+      static_cast<std::uint64_t>(number("max-output-bytes", double(defaults.max_output_bytes)));
+  opt.runs.max_stop_latency = number("max-stop-latency", defaults.max_stop_latency);
+  opt.runs.min_free_bytes =
+      static_cast<std::uint64_t>(number("min-free-bytes", double(defaults.min_free_bytes)));
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   hopper::server::HttpServer server(opt);
@@ -328,8 +358,9 @@ int main(int argc, char** argv) {
         argc, argv,
         {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
          "web", "scenes", "start", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
-         "http-threads", "vary", "reference", "r", "z"},
-        {"effects", "averaging", "help"});
+         "http-threads", "vary", "reference", "r", "z", "max-work", "max-output-bytes",
+         "max-stop-latency", "min-free-bytes"},
+        {"effects", "averaging", "help", "json"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "resume") return cmd_resume(a);
     if (a.command == "validate") return cmd_validate(a);

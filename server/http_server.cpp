@@ -47,7 +47,9 @@ httplib::Server::Handler guarded(httplib::Server::Handler h) {
     try {
       h(req, res);
     } catch (const ServiceError& e) {
-      send_error(res, e.status, e.what());
+      json body = {{"error", e.what()}};
+      if (e.detail.is_object()) body.update(e.detail);
+      send_json(res, e.status, body);
     } catch (const SceneError& e) {
       send_error(res, 400, e.what());
     } catch (const RenderInputError& e) {
@@ -156,6 +158,7 @@ const char* status_text(int status) {
     case 416: return "range not satisfiable";
     case 500: return "internal error";
     case 503: return "service unavailable";
+    case 507: return "insufficient storage";
     default: return "request failed";
   }
 }
@@ -264,11 +267,16 @@ void HttpServer::Impl::routes() {
   });
 
   http.Get("/api/health", guarded([this](const Request&, Response& res) {
-             send_json(res, 200,
-                       {{"status", "ok"},
-                        {"active", runs.active()},
-                        {"queued", runs.queued()},
-                        {"max_concurrent", runs.options().max_concurrent}});
+             json h = {{"status", "ok"},
+                       {"active", runs.active()},
+                       {"queued", runs.queued()},
+                       {"deleting", runs.deleting()},
+                       {"max_concurrent", runs.options().max_concurrent}};
+             if (const std::optional<std::uint64_t> free = runs.free_bytes()) {
+               h["free_bytes"] = *free;
+               h["disk_short"] = *free < runs.options().min_free_bytes;
+             }
+             send_json(res, 200, h);
            }));
 
   // SPEC.md's image kinds, in its order, and what each is drawn from.
@@ -305,6 +313,17 @@ void HttpServer::Impl::routes() {
               const std::string id = runs.create(body);
               res.set_header("Location", "/api/runs/" + id);
               send_json(res, 201, {{"id", id}, {"url", "/api/runs/" + id}});
+            }));
+
+  // What a scene would cost, and whether POST /api/runs would take it (run/estimate.hpp).
+  http.Post("/api/estimate", guarded([this](const Request& req, Response& res) {
+              json body;
+              try {
+                body = json::parse(req.body);
+              } catch (const json::parse_error& e) {
+                throw ServiceError(400, std::string("malformed JSON: ") + e.what());
+              }
+              send_json(res, 200, runs.estimate(body));
             }));
 
   http.Get(R"(/api/runs/([^/]+))", guarded([this](const Request& req, Response& res) {
@@ -578,6 +597,10 @@ void HttpServer::stop() {
   std::lock_guard<std::mutex> lock(s.stop_m);
   if (s.stopped) return;
   s.stopped = true;
+  // Runs and render jobs are told first, so that the requests waiting on them (a stop, a
+  // delete, an image) are answered at once and the HTTP pool can end.
+  s.runs.begin_shutdown();
+  s.render.request_stop();
   s.http.stop();
   if (s.listener.joinable()) s.listener.join();  // its pool's threads finish their requests
   s.runs.shutdown();

@@ -46,7 +46,8 @@ void RenderWorker::loop() {
     }
     try {
       std::shared_lock<std::shared_mutex> files(job.run->files_mutex);
-      if (job.run->deleted || !std::filesystem::is_directory(job.run->dir)) {
+      if (job.run->deleted || job.run->discarded() ||
+          !std::filesystem::is_directory(job.run->dir)) {
         throw RenderInputError("run " + job.run->id + " was deleted");
       }
       RenderedFile made;
@@ -62,12 +63,14 @@ void RenderWorker::loop() {
   }
 }
 
+void RenderWorker::request_stop() {
+  std::lock_guard<std::mutex> lock(m_);
+  stopping_ = true;
+  cv_.notify_all();
+}
+
 void RenderWorker::stop() {
-  {
-    std::lock_guard<std::mutex> lock(m_);
-    stopping_ = true;
-    cv_.notify_all();
-  }
+  request_stop();
   if (thread_.joinable()) thread_.join();
 }
 

@@ -44,6 +44,8 @@ class RenderWorker {
 
   // Finishes the job at hand; the waiting ones fail with ServiceError 503. Idempotent.
   void stop();
+  // The same without waiting: requests waiting on queued jobs are answered at once (503).
+  void request_stop();
 
   std::size_t jobs_done() const;
 

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <system_error>
 
+#include "run/disk_budget.hpp"
 #include "run/run.hpp"
 #include "run/replay.hpp"
 #include "server/run_id.hpp"
@@ -210,13 +212,6 @@ LoadedScene RunManager::scene_from_body(const json& body) const {
                             "particles.list)");
   }
   LoadedScene loaded = parse_scene(scene, base_dir);  // SceneError names the key
-  const std::int64_t n = particle_count(loaded.scene);
-  if (n > opt_.max_particles) {
-    throw ServiceError(413, std::string(particle_count_key(loaded.scene)) + ": " +
-                                std::to_string(n) + " particles are more than this service's " +
-                                "limit of " + std::to_string(opt_.max_particles) +
-                                " (hopper serve --max-particles)");
-  }
   {
     // The grid's point count, from its extent (not built: a hostile spacing would make it huge).
     const FieldGrid& g = loaded.scene.averaging.grid;
@@ -232,9 +227,103 @@ LoadedScene RunManager::scene_from_body(const json& body) const {
   return loaded;
 }
 
+std::optional<std::uint64_t> RunManager::free_bytes() const {
+  if (opt_.free_space) return opt_.free_space(opt_.data_dir);
+  return hopper::free_bytes(opt_.data_dir);
+}
+
+json RunManager::limits_json() const {
+  return {{"max_particles", opt_.max_particles},
+          {"max_work_seconds", opt_.max_work_seconds},
+          {"max_output_bytes", opt_.max_output_bytes},
+          {"max_stop_latency_seconds", opt_.max_stop_latency},
+          {"min_free_bytes", opt_.min_free_bytes}};
+}
+
+void RunManager::check_admission(const LoadedScene& loaded, const CostEstimate& e) const {
+  const json detail = {{"estimate", to_json(e)}, {"limits", limits_json()}};
+  const std::int64_t n = particle_count(loaded.scene);
+  if (n > opt_.max_particles) {
+    throw ServiceError(413,
+                       std::string(particle_count_key(loaded.scene)) + ": " + std::to_string(n) +
+                           " particles are more than this service's limit of " +
+                           std::to_string(opt_.max_particles) + " (hopper serve --max-particles)",
+                       detail);
+  }
+  const auto seconds = [](double x) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.4g s", x);
+    return std::string(buf);
+  };
+  if (opt_.max_output_bytes > 0 &&
+      !(e.bound.output_bytes <= static_cast<double>(opt_.max_output_bytes))) {
+    throw ServiceError(413,
+                       e.output_key + ": the run may write " + format_bytes(e.bound.output_bytes) +
+                           " (mostly " + e.output_part + "; " +
+                           format_bytes(e.expected.output_bytes) +
+                           " expected), more than this service's limit of " +
+                           format_bytes(static_cast<double>(opt_.max_output_bytes)) +
+                           " per run (hopper serve --max-output-bytes)",
+                       detail);
+  }
+  if (opt_.max_work_seconds > 0 && !(e.bound.total_s <= opt_.max_work_seconds)) {
+    throw ServiceError(
+        413,
+        e.work_key + ": the scene may take " + seconds(e.bound.total_s) + " of compute on this " +
+            "machine (mostly " + e.work_part + "; " + seconds(e.expected.total_s) +
+            " expected), more than this service's limit of " + seconds(opt_.max_work_seconds) +
+            " (hopper serve --max-work)",
+        detail);
+  }
+  if (opt_.max_stop_latency > 0 && !(e.stop_latency_s <= opt_.max_stop_latency)) {
+    const std::string& w = e.stop_latency_what;
+    const std::string key = w.rfind("one image", 0) == 0          ? "render.width"
+                            : w == "one fields frame write"       ? "averaging.grid.spacing"
+                            : w == "one averaging probe"          ? "averaging.spatial_width"
+                                                                  : particle_count_key(loaded.scene);
+    throw ServiceError(413,
+                       key + ": a stop of this run could take " + seconds(e.stop_latency_s) +
+                           " to take effect (" + w + " does not look at the stop flag), more " +
+                           "than this service's limit of " + seconds(opt_.max_stop_latency) +
+                           " (hopper serve --max-stop-latency)",
+                       detail);
+  }
+  if (opt_.min_free_bytes > 0) {
+    const std::optional<std::uint64_t> free = free_bytes();
+    if (free && *free < opt_.min_free_bytes) {
+      throw ServiceError(507,
+                         "disk space short: " + format_bytes(static_cast<double>(*free)) +
+                             " free under the data directory, less than the margin of " +
+                             format_bytes(static_cast<double>(opt_.min_free_bytes)) +
+                             " this service keeps (hopper serve --min-free-bytes); delete runs "
+                             "or free space first",
+                         {{"free_bytes", *free}, {"limits", limits_json()}});
+    }
+  }
+}
+
+json RunManager::estimate(const json& body) const {
+  const LoadedScene loaded = scene_from_body(body);
+  const CostEstimate e = estimate_cost(loaded.scene, opt_.rates);
+  json out = {{"estimate", to_json(e)},
+              {"summary", describe(e)},
+              {"limits", limits_json()},
+              {"admitted", true}};
+  try {
+    check_admission(loaded, e);
+  } catch (const ServiceError& refusal) {
+    out["admitted"] = false;
+    out["refused"] = {{"status", refusal.status}, {"error", refusal.what()}};
+  }
+  if (const std::optional<std::uint64_t> free = free_bytes()) out["free_bytes"] = *free;
+  return out;
+}
+
 std::string RunManager::create(const json& body) {
   LoadedScene loaded = scene_from_body(body);
+  check_admission(loaded, estimate_cost(loaded.scene, opt_.rates));
   std::lock_guard<std::mutex> lock(m_);
+  reap_ended();
   if (shutting_down_) throw ServiceError(503, "the service is shutting down");
   if (static_cast<int>(runs_.size()) >= opt_.max_runs) {
     throw ServiceError(429, "the data directory holds " + std::to_string(runs_.size()) +
@@ -292,6 +381,10 @@ void RunManager::execute(const std::shared_ptr<Run>& run) {
   opt.status_period = opt_.status_period;
   opt.stop = &run->stop_;
   opt.pause = &run->pause_;
+  opt.discard = &run->discard_;
+  opt.disk.max_output_bytes = opt_.max_output_bytes;
+  opt.disk.min_free_bytes = opt_.min_free_bytes;
+  opt.disk.free_space = opt_.free_space;
   Run* r = run.get();
   opt.on_status = [r](const RunStatus& s) {
     std::lock_guard<std::mutex> lock(r->m_);
@@ -319,9 +412,42 @@ void RunManager::execute(const std::shared_ptr<Run>& run) {
     run->scene_.reset();
     run->changed_.notify_all();
   }
+  // Deleted meanwhile: the directory goes now, after any render job on it (remove() sets
+  // discard_ under the manager's mutex while ended_ is false, so one of the two removes it).
+  bool discard = false;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    discard = run->discard_.load();
+    if (!discard) run->ended_ = true;
+  }
+  if (discard) {
+    std::error_code ec;
+    {
+      std::unique_lock<std::shared_mutex> files(run->files_mutex);
+      run->deleted = true;
+      fs::remove_all(run->dir, ec);
+    }
+    if (ec) std::fprintf(stderr, "hopper serve: cannot remove %s: %s\n", run->dir.c_str(),
+                         ec.message().c_str());
+    std::lock_guard<std::mutex> lock(run->m_);
+    run->removed_ = true;
+    run->changed_.notify_all();
+  }
   std::lock_guard<std::mutex> lock(m_);
+  run->ended_ = true;
   --active_;
   schedule();
+}
+
+void RunManager::reap_ended() {
+  for (auto it = deleting_.begin(); it != deleting_.end();) {
+    if ((*it)->ended_) {
+      (*it)->join();
+      it = deleting_.erase(it);
+    } else {
+      ++it;
+    }
+  }
 }
 
 std::shared_ptr<Run> RunManager::find(const std::string& id) const {
@@ -436,20 +562,41 @@ json RunManager::stop(const std::string& id) {
 
 void RunManager::remove(const std::string& id) {
   std::shared_ptr<Run> run = get(id);
+  bool by_its_thread = false;
   {
     std::lock_guard<std::mutex> lock(m_);
     if (runs_.erase(id) == 0) throw ServiceError(404, "no run " + json(id).dump());
     auto q = std::find(queue_.begin(), queue_.end(), run);
     if (q != queue_.end()) queue_.erase(q);
+    reap_ended();
+    if (run->thread_.joinable() && !run->ended_) {
+      // Its thread is still at work: stopped without a checkpoint, it removes the directory.
+      run->discard_ = true;
+      run->stop_ = true;
+      run->pause_ = false;
+      deleting_.push_back(run);
+      by_its_thread = true;
+    }
   }
-  run->stop_ = true;
-  run->pause_ = false;
-  run->join();
+  if (by_its_thread) {
+    std::unique_lock<std::mutex> lock(run->m_);
+    run->changed_.wait_for(lock, std::chrono::duration<double>(opt_.delete_wait),
+                           [&] { return run->removed_; });
+    return;
+  }
+  run->join();  // a thread that has ended (or none)
   std::unique_lock<std::shared_mutex> files(run->files_mutex);
   run->deleted = true;
   std::error_code ec;
   fs::remove_all(run->dir, ec);
   if (ec) throw ServiceError(500, "cannot remove " + run->dir + ": " + ec.message());
+}
+
+void RunManager::begin_shutdown() {
+  std::lock_guard<std::mutex> lock(m_);
+  shutting_down_ = true;
+  for (const auto& kv : runs_) kv.second->stop_ = true;
+  for (const auto& run : deleting_) run->stop_ = true;
 }
 
 void RunManager::shutdown() {
@@ -468,6 +615,8 @@ void RunManager::shutdown() {
     }
     queue_.clear();
     for (const auto& kv : runs_) runs.push_back(kv.second);
+    runs.insert(runs.end(), deleting_.begin(), deleting_.end());
+    deleting_.clear();
   }
   for (const std::shared_ptr<Run>& run : runs) run->stop_ = true;
   // No thread is started once shutting_down_ is set, so thread_ is stable here.
@@ -482,6 +631,12 @@ int RunManager::active() const {
 int RunManager::queued() const {
   std::lock_guard<std::mutex> lock(m_);
   return static_cast<int>(queue_.size());
+}
+
+int RunManager::deleting() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return static_cast<int>(std::count_if(deleting_.begin(), deleting_.end(),
+                                        [](const auto& r) { return !r->ended_; }));
 }
 
 }  // namespace hopper::server

@@ -69,6 +69,10 @@ class TestServer {
     opt.runs.max_particles = 5000;
     opt.runs.threads = 1;
     opt.runs.status_period = 0.05;
+    // Runs far longer than a test (long_scene) are let in: the cost limits are tested with
+    // their defaults in test_limits.cpp.
+    opt.runs.max_work_seconds = 0;
+    opt.runs.max_output_bytes = 0;
     tweak(opt);
     data_dir_ = opt.runs.data_dir;
     server_ = std::make_unique<server::HttpServer>(opt);
