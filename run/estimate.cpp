@@ -509,10 +509,11 @@ CostRates default_rates() {
   r.averaging_visits_per_s = 1.8 / 0.355e-6;
   r.averaging_probes_per_s = 1.8 / 6.1e-6;
   r.averaging_light = 0.03;
-  // bench/render.sh (paper, 1024 x 768): contours 0.08-0.09 s, particles 0.14 s (1,536 in the
-  // section); 512^2 .. 4096^2 images of 1,000 spheres: 1.1e-7 s a pixel (quiet-machine figure).
+  // bench/render.sh (paper, 1024 x 768, load 5.8): contours 0.08-0.09 s, particles 0.14 s
+  // (1,536 in the section); 512^2 .. 4096^2 images of 1,000 spheres under load 5: 2.65e-7 s a
+  // pixel. The render figures are those of the shared machine (a stop waits for one image).
   r.image_seconds = 0.02;
-  r.image_seconds_per_pixel = 1.1e-7;
+  r.image_seconds_per_pixel = 2.65e-7;
   r.image_seconds_per_particle = 2.6e-5;
   r.vtu_seconds_per_particle = 4.2e-6;   // 0.10 s for 24,000
   r.vtu_seconds_per_contact = 7.0e-6;    // 0.44 s for 62,391

@@ -78,7 +78,7 @@ struct ManagerOptions {
 
   static constexpr double kDefaultMaxWorkSeconds = 3600;
   static constexpr std::uint64_t kDefaultMaxOutputBytes = 4ull << 30;
-  static constexpr double kDefaultMaxStopLatency = 1.0;
+  static constexpr double kDefaultMaxStopLatency = 0.75;
   static constexpr std::uint64_t kDefaultMinFreeBytes = 1ull << 30;
 };
 
