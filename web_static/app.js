@@ -85,6 +85,7 @@ function fillForm() {
   $('orifice').disabled = !s.hopper;
   const stage = (s.stages || [])[dischargeStageIndex(s)] || {};
   $('discharge').value = stage.duration !== undefined ? stage.duration : (stage.max_duration || '');
+  scheduleEstimate();
 }
 
 // The overrides as --set paths: only those that differ from the preset.
@@ -115,6 +116,87 @@ function overrides() {
   return set;
 }
 
+// ---- the cost estimate (POST /api/estimate), shown before a run starts ----
+
+function seconds(x) {
+  if (typeof x !== 'number' || !isFinite(x)) return '–';
+  if (x < 1) return `${x.toFixed(2)} s`;
+  if (x < 120) return `${x.toFixed(0)} s`;
+  if (x < 7200) return `${(x / 60).toFixed(1)} min`;
+  if (x < 2 * 86400) return `${(x / 3600).toFixed(1)} h`;
+  return `${(x / 86400).toPrecision(3)} days`;
+}
+
+function bytes(x) {
+  if (typeof x !== 'number' || !isFinite(x)) return '–';
+  const units = ['B', 'kB', 'MB', 'GB', 'TB', 'PB'];
+  let u = 0;
+  while (x >= 1000 && u < units.length - 1) { x /= 1000; ++u; }
+  return `${u === 0 ? x.toFixed(0) : x.toPrecision(3)} ${units[u]}`;
+}
+
+let estimateSeq = 0;      // answers of older requests are dropped
+let estimateTimer = null;
+
+function showEstimate(r) {
+  const e = r.estimate;
+  const ex = e.expected, b = e.bound;
+  $('estimate-summary').textContent =
+    `Estimate: ${seconds(e.wall_seconds)} expected on ${e.threads} threads ` +
+    `(at most ${seconds(e.wall_seconds_bound)}; limit ${seconds(r.limits.max_work_seconds)}), ` +
+    `output ${bytes(e.output_bytes)} (at most ${bytes(e.output_bytes_bound)}; limit ` +
+    `${bytes(r.limits.max_output_bytes)}), peak memory ${bytes(e.peak_memory_bytes)}.`;
+  const table = $('estimate-table');
+  table.textContent = '';
+  const head = table.insertRow();
+  for (const h of ['', 'expected', 'at most']) head.append(el('th', '', h));
+  const row = (name, a, c) => {
+    const tr = table.insertRow();
+    tr.append(el('th', '', name), el('td', '', a), el('td', '', c));
+  };
+  row('particle-steps', ex.particle_steps.toPrecision(3), b.particle_steps.toPrecision(3));
+  row('simulation', seconds(ex.seconds.simulation + ex.seconds.fill),
+      seconds(b.seconds.simulation + b.seconds.fill));
+  row(`averaging (${ex.frames} frames)`, seconds(ex.seconds.averaging), seconds(b.seconds.averaging));
+  row(`rendering (${ex.images} images, ${ex.vtus} VTUs)`, seconds(ex.seconds.rendering),
+      seconds(b.seconds.rendering));
+  row('snapshots + contacts', bytes(ex.output_bytes.snapshots + ex.output_bytes.contacts),
+      bytes(b.output_bytes.snapshots + b.output_bytes.contacts));
+  row('fields, images, VTUs', bytes(ex.output_bytes.fields + ex.output_bytes.images + ex.output_bytes.vtus),
+      bytes(b.output_bytes.fields + b.output_bytes.images + b.output_bytes.vtus));
+  row('stop takes effect within', seconds(e.stop_latency_seconds), e.stop_latency_what);
+  const refusal = $('estimate-refusal');
+  refusal.hidden = r.admitted;
+  refusal.textContent = r.admitted ? '' : `Would be refused (${r.refused.status}): ${r.refused.error}`;
+  $('start').disabled = !r.admitted;
+}
+
+async function updateEstimate() {
+  const seq = ++estimateSeq;
+  if (!currentPreset()) return;
+  $('estimate-summary').textContent = 'estimating…';
+  try {
+    const r = await api('/api/estimate', {
+      method: 'POST',
+      headers: {'Content-Type': 'application/json'},
+      body: JSON.stringify({preset: $('preset').value, set: overrides()}),
+    });
+    if (seq === estimateSeq) showEstimate(r);
+  } catch (e) {
+    if (seq !== estimateSeq) return;
+    $('estimate-summary').textContent = `no estimate: ${e.message}`;
+    $('estimate-table').textContent = '';
+    $('estimate-refusal').hidden = true;
+    $('start').disabled = false;  // the server's answer to the start says what is wrong
+  }
+}
+
+// After an edit settles (a key press each is too many requests).
+function scheduleEstimate() {
+  clearTimeout(estimateTimer);
+  estimateTimer = setTimeout(updateEstimate, 250);
+}
+
 async function startRun(ev) {
   ev.preventDefault();
   $('form-error').textContent = '';
@@ -131,6 +213,7 @@ async function startRun(ev) {
     $('form-error').textContent = e.message;
   } finally {
     $('start').disabled = false;
+    updateEstimate();
   }
 }
 
@@ -461,6 +544,7 @@ function setPlaying(on) {
 function init() {
   $('preset').addEventListener('change', fillForm);
   $('start-form').addEventListener('submit', startRun);
+  for (const id of ['count', 'orifice', 'discharge']) $(id).addEventListener('input', scheduleEstimate);
   $('kind').addEventListener('change', () => {
     followLatest = true;
     updateSlider();

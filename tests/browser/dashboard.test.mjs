@@ -78,9 +78,31 @@ async function main() {
     await page.goto(url);
     await page.waitForSelector('#preset option[value="hopper-small"]', { state: 'attached' });
 
+    // The cost estimate is there before anything runs (POST /api/estimate), and follows the
+    // form: a scene over the service's limits says why and cannot be started.
+    await page.waitForFunction(() => document.getElementById('estimate-summary')
+      .textContent.startsWith('Estimate:'), null, { timeout: 20_000 });
+    const summary = await page.textContent('#estimate-summary');
+    const rows = await page.locator('#estimate-table tr').count();
+    if (rows < 5) throw new Error(`the estimate table has ${rows} rows`);
+    log(`estimate: ${summary}`);
+    await page.fill('#count', '5000000');
+    await page.waitForFunction(() => !document.getElementById('estimate-refusal').hidden,
+      null, { timeout: 20_000 });
+    const refusal = await page.textContent('#estimate-refusal');
+    if (!refusal.includes('413') || !refusal.includes('particles.fill.count')) {
+      throw new Error(`the refusal does not say why: ${refusal}`);
+    }
+    if (!(await page.isDisabled('#start'))) throw new Error('a refused scene can be started');
+    log(`refusal shown: ${refusal}`);
+
     // A small run: 200 spheres, a 6-unit discharge.
     await page.fill('#count', '200');
     await page.fill('#discharge', '6');
+    await page.waitForFunction(() => document.getElementById('estimate-refusal').hidden &&
+      !document.getElementById('start').disabled, null, { timeout: 20_000 });
+    const small = await page.textContent('#estimate-summary');
+    if (small === summary) throw new Error('the estimate did not follow the form');
     await page.click('#start');
     const run = page.locator('#runs li.run').first();
     await run.waitFor({ timeout: 10_000 });
