@@ -36,6 +36,8 @@ if(HOPPER_SANITIZE)
   list(APPEND HOPPER_WARNINGS -Wno-maybe-uninitialized)
   add_compile_options(-fsanitize=${HOPPER_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${HOPPER_SANITIZE})
+  # Tests that time things (a stop within a second) allow for the sanitizers' slowdown.
+  add_compile_definitions(HOPPER_SANITIZED=1)
 endif()
 
 function(hopper_target t)

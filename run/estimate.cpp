@@ -33,7 +33,10 @@ constexpr double kPackingFraction = 0.60;  // measured 0.587 (small), 0.598 (pap
 constexpr double kSettleTime = 4.9;       // [sqrt(d/g)]
 constexpr double kEmptyTail = 4.0;        // [sqrt(d/g)]
 constexpr double kReposeTangent = 0.62;   // tan 32 degrees (small: 91 left, 105 modelled)
-constexpr double kContactsPerParticle = 2.9;  // bench: 2.5 pairs + walls
+constexpr double kContactsPerParticle = 2.9;  // a settled bed (bench: 2.5 pairs) and walls
+// What a run's snapshots hold on average, the fill's falling ones included (the paper's first
+// 52 time units: 1.7; small: 2.1); the expected reading's contact bytes.
+constexpr double kContactsPerParticleRun = 2.0;
 // Measured rates over Beverloo's (C = 0.58, k = 1.5): small 10.15 / 10.3, paper 89.3 / 102.4.
 constexpr double kBeverlooFactor = 0.93;
 // The first particle is counted discharged this share of the free fall to removal_z after the
@@ -51,9 +54,10 @@ constexpr double kFrameOverhead = 8000;
 constexpr double kSeriesRow = 130;  // small: 534,775 bytes for 4,161 rows
 constexpr double kSnapshotInMemory = 8 + 8 + 3 * 24;  // Snapshot: id, radius, 3 Vec3
 constexpr double kContactInMemory = 144;              // ContactRecord
-// A checkpoint: the particles' state and their neighbour entries with histories, and the
-// averaging's pending samples (each as a snapshot with contacts).
-constexpr double kCheckpointPerParticle = 330;
+// A checkpoint: the particles' state and their neighbour entries with histories (paper at t = 50:
+// 35.6 MB for 21,600; small at its end: 58 kB for 91 rattlers), and the averaging's pending
+// samples (each as a snapshot with contacts).
+constexpr double kCheckpointPerParticle = 1600;
 
 double doubles_per_point(const FieldSelection& f) {
   double n = 0;
@@ -316,6 +320,7 @@ CostCase run_case(const Model& m, bool bound) {
   // render time; their particles follow the drain.
   const OutputDef& o = s.output;
   const double contacts = m.contacts_per_particle;
+  const double stored_contacts = bound ? contacts : kContactsPerParticleRun;
   double snapshot_particles = 0;
   // Whether simulation time x is on the regular snapshots' grid (within half a step).
   const auto on_grid = [&](double x) {
@@ -349,7 +354,7 @@ CostCase run_case(const Model& m, bool bound) {
     double with_contacts = 0;
     for (double T : render_times) with_contacts += particles_at(T);
     if (o.contacts) with_contacts = snapshot_particles;
-    c.contact_bytes = with_contacts * contacts * kContactRecord;
+    c.contact_bytes = with_contacts * stored_contacts * kContactRecord;
   }
   const double points = m.grid_points;
   const double frame_bytes = points * doubles_per_point(av.fields) * 8 + kFrameOverhead;
@@ -401,11 +406,14 @@ CostCase run_case(const Model& m, bool bound) {
   c.image_bytes = c.images * (r.png_bytes + pixels * r.png_bytes_per_pixel);
 
   // The checkpoint: one file, rewritten every checkpoint_interval.
+  // Its largest holds the samples of an open window (the bound's size, and what a stop in a
+  // window writes); the one left at the end of the expected run holds the particles left, its
+  // windows closed.
   const double pending = av.wants_frames() ? m.samples_per_frame : 0;
   const double one_checkpoint =
       m.n0 * kCheckpointPerParticle +
       pending * m.n0 * (kParticleRecord + contacts * kContactRecord);
-  c.checkpoint_bytes = one_checkpoint;
+  c.checkpoint_bytes = bound ? one_checkpoint : c.particles_end * kCheckpointPerParticle;
   const double checkpoints = std::floor(t / std::max(o.checkpoint_interval, dt)) + 1;
 
   c.output_bytes = c.snapshot_bytes + c.contact_bytes + c.fields_bytes + c.image_bytes +
@@ -422,14 +430,14 @@ CostCase run_case(const Model& m, bool bound) {
   // a frame and its copy for the render thread, the render thread's snapshots and canvas.
   const double snapshot_mem =
       m.n0 * kSnapshotInMemory + (av.fields.needs_contacts() ? m.n0 * contacts * kContactInMemory : 0);
+  // (small: 223 MB estimated 230; the paper's first 52 time units: 393 MB, estimated 482)
   double mem = r.process_bytes + m.n0 * r.sim_bytes_per_particle;
   if (av.wants_frames()) {
-    // 1.25: the probes' cell grids (fitted: small 218 MB, paper 492 MB peak RSS)
-    mem += (4 + m.samples_per_frame + 1) * snapshot_mem * 1.25;
+    mem += (m.samples_per_frame + 1) * snapshot_mem;
     mem += 2 * points * doubles_per_point(av.fields) * 8;
   }
   if (!render_times.empty()) {
-    mem += 4 * (m.n0 * kSnapshotInMemory + m.n0 * contacts * kContactInMemory) + 12 * pixels;
+    mem += (m.n0 * kSnapshotInMemory + m.n0 * contacts * kContactInMemory) + 12 * pixels;
   }
   c.peak_memory_bytes = mem;
   return c;
@@ -526,7 +534,7 @@ CostRates default_rates() {
   r.vtu_bytes_per_particle = 110;  // particles_10.vtu: 272 kB
   r.vtu_bytes_per_contact = 153;   // contacts_10.vtu: 1.07 MB
   r.vtu_bytes_per_point = 3.6;     // fields_10.vtu: 388 kB for 1,331 points x 82 values
-  // Peak RSS fitted to both presets' runs (218 MB small, 492 MB paper).
+  // Peak RSS of the small preset's run (223 MB) less what it held.
   r.process_bytes = 200e6;
   r.sim_bytes_per_particle = 1500;
   return r;

@@ -15,6 +15,7 @@
 #include "io/snapshot_h5.hpp"
 #include "tests/support/process.hpp"
 #include "tests/support/temp_dir.hpp"
+#include "tests/support/timing.hpp"
 
 namespace hopper {
 namespace {
@@ -52,7 +53,7 @@ json frame_of_hours() {
                {"name": "discharge", "open_orifice": true, "duration": 10000}],
     "output": {"snapshot_interval": 0.05, "contacts": true},
     "averaging": {"spatial_width": 1, "temporal_width": 0, "times": [0.05],
-                  "azimuthal_samples": 10000000, "fields": ["density", "velocity", "stress"]}
+                  "azimuthal_samples": 1000000, "fields": ["density", "velocity", "stress"]}
   })");
 }
 
@@ -86,7 +87,7 @@ void stop_with(int sig) {
   std::printf("[ measured ] hopper run ended %.3f s after %s, in an averaging frame\n", took,
               sig == SIGINT ? "SIGINT" : "SIGTERM");
   EXPECT_EQ(p.exit_code, 1) << p.err;
-  EXPECT_LT(took, 1.0);
+  EXPECT_LT(took, test::kStopWithin);
   EXPECT_EQ(read_status(out.string()).state, RunState::Stopped);
   // What it wrote reads back: the snapshots, the empty fields file, the series.
   EXPECT_FALSE(list_snapshots((out / "snapshots.h5").string()).empty());

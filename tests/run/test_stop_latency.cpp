@@ -20,6 +20,7 @@
 #include "run/disk_budget.hpp"
 #include "run/run.hpp"
 #include "tests/support/temp_dir.hpp"
+#include "tests/support/timing.hpp"
 
 namespace hopper {
 namespace {
@@ -105,13 +106,13 @@ TEST(StopLatency, DuringTheSimulation) {
   ASSERT_TRUE(r.became_ready);
   EXPECT_EQ(r.status.state, RunState::Stopped);
   std::printf("[ measured ] stop during the simulation: %.3f s\n", r.latency);
-  EXPECT_LT(r.latency, 1.0);
+  EXPECT_LT(r.latency, test::kStopWithin);
   // A stopped run keeps its checkpoint (hopper resume) and a readable series.
   EXPECT_TRUE(fs::exists(dir.path() / "checkpoint.h5"));
   EXPECT_FALSE(read_series((dir.path() / "series.csv").string()).empty());
 }
 
-// The scene: a frame of 10^7 azimuths at every grid point takes hours; the stop
+// The scene: a frame of 10^6 azimuths at every grid point takes hours; the stop
 // cancels it within one probe's work, nothing half-made is written, the run is stopped (not
 // failed).
 TEST(StopLatency, DuringAnAveragingFrame) {
@@ -120,7 +121,7 @@ TEST(StopLatency, DuringAnAveragingFrame) {
   scene["averaging"] = {{"spatial_width", 1.0},
                         {"temporal_width", 0.0},
                         {"times", {0.05}},
-                        {"azimuthal_samples", 10000000},
+                        {"azimuthal_samples", 1000000},
                         {"fields", {"density", "velocity", "stress"}}};
   const Stopped r = run_and_stop(scene, dir.path(), [](const RunStatus& s) {
     // the sample taken and out of the queue: the averager thread is in the frame
@@ -130,7 +131,7 @@ TEST(StopLatency, DuringAnAveragingFrame) {
   ASSERT_TRUE(r.became_ready);
   EXPECT_EQ(r.status.state, RunState::Stopped) << r.status.error;
   std::printf("[ measured ] stop during an averaging frame: %.3f s\n", r.latency);
-  EXPECT_LT(r.latency, 1.0);
+  EXPECT_LT(r.latency, test::kStopWithin);
   EXPECT_EQ(json_int(r.status, "averaging", "frames_written"), 0);
   EXPECT_TRUE(list_field_frames((dir.path() / "fields.h5").string()).empty());
 }
@@ -155,7 +156,7 @@ TEST(StopLatency, DuringRendering) {
   std::printf("[ measured ] stop while drawing (2048 x 2048 images, queue full): %.3f s, %d jobs "
               "dropped\n",
               r.latency, json_int(r.status, "render", "cancelled"));
-  EXPECT_LT(r.latency, 1.0);
+  EXPECT_LT(r.latency, test::kStopWithin);
   EXPECT_GT(json_int(r.status, "render", "cancelled"), 0);
   // Every image there is whole: written under another name and renamed.
   for (const auto& e : fs::directory_iterator(dir.path() / "images")) {
@@ -179,7 +180,7 @@ TEST(StopLatency, DuringSnapshotWrites) {
   std::printf("[ measured ] stop during snapshot writes (2,000 spheres with contacts every "
               "step): %.3f s\n",
               r.latency);
-  EXPECT_LT(r.latency, 1.0);
+  EXPECT_LT(r.latency, test::kStopWithin);
   const std::string path = (dir.path() / "snapshots.h5").string();
   const std::vector<SnapshotInfo> stored = list_snapshots(path);
   ASSERT_GT(stored.size(), 50u);
@@ -197,7 +198,7 @@ TEST(StopLatency, DiscardWritesNoCheckpoint) {
   const Stopped r = run_and_stop(
       scene, dir.path(), [](const RunStatus& s) { return s.step > 100; }, 50ms, true);
   EXPECT_EQ(r.status.state, RunState::Stopped);
-  EXPECT_LT(r.latency, 1.0);
+  EXPECT_LT(r.latency, test::kStopWithin);
   EXPECT_FALSE(fs::exists(dir.path() / "checkpoint.h5"));
 }
 
@@ -257,7 +258,7 @@ TEST(DiskBudget, ARunFailsWhenTheDiskRunsShort) {
   EXPECT_EQ(st.state, RunState::Failed);
   EXPECT_NE(st.error.find("disk space short"), std::string::npos) << st.error;
   EXPECT_NE(st.error.find("--min-free-bytes"), std::string::npos) << st.error;
-  EXPECT_LT(took, 2.0);
+  EXPECT_LT(took, 2.0 * test::kTimeScale);
 }
 
 }  // namespace

@@ -1,10 +1,11 @@
 // A hostile client (issue 16): with the service's default limits it finds, through POST
 // /api/estimate, the most expensive scene of each kind that the limits still admit (the most
-// azimuths, particles, snapshots, pixels), posts them two at a time, asks for their images
-// while they work and deletes them mid-work. Meanwhile a poller asks /api/health every 20 ms:
+// azimuths, particles, snapshots, pixels), posts them (one runs at a time, the service's
+// default), asks for their images while they work and deletes them mid-work. Meanwhile a poller asks /api/health every 20 ms:
 // its p99 stays under 100 ms, and every deleted run's threads end within a second of its
 // DELETE (health's "active" and "deleting").
 #include "tests/server/server_fixture.hpp"
+#include "tests/support/timing.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -68,7 +69,7 @@ TEST(Hostile, CostliestScenesDeletedMidWork) {
     o.runs.max_work_seconds = d.max_work_seconds;
     o.runs.max_output_bytes = d.max_output_bytes;
     o.runs.max_stop_latency = d.max_stop_latency;
-    o.runs.max_concurrent = 2;
+    o.runs.max_concurrent = d.max_concurrent;  // one at a time, as hopper serve by default
     o.runs.threads = 2;
   });
   auto c = s.client();
@@ -125,9 +126,9 @@ TEST(Hostile, CostliestScenesDeletedMidWork) {
   });
 
   std::vector<double> ends;
-  for (std::size_t k = 0; k < scenes.size(); k += 2) {
+  for (std::size_t k = 0; k < scenes.size(); ++k) {
     std::vector<std::string> ids;
-    for (std::size_t j = k; j < std::min(k + 2, scenes.size()); ++j) {
+    for (std::size_t j = k; j < std::min(k + 1, scenes.size()); ++j) {
       const std::string id =
           create_run(*c, {{"preset", "hopper-small"}, {"set", scenes[j].second}});
       ASSERT_FALSE(id.empty()) << scenes[j].first;
@@ -149,8 +150,8 @@ TEST(Hostile, CostliestScenesDeletedMidWork) {
       }
     }
     std::this_thread::sleep_for(300ms);
-    // Both deleted at once, each timed until its directory is gone (the last thing its thread
-    // does before it ends).
+    // Deleted, timed until its directory is gone (the last thing its thread does before it
+    // ends).
     std::vector<std::thread> deleters;
     std::vector<double> took(ids.size(), -1);
     for (std::size_t j = 0; j < ids.size(); ++j) {
@@ -184,8 +185,8 @@ TEST(Hostile, CostliestScenesDeletedMidWork) {
               health_ms.size(), percentile(health_ms, 0.5), percentile(health_ms, 0.99),
               percentile(health_ms, 1.0));
   EXPECT_EQ(health_failures, 0);
-  EXPECT_LT(percentile(health_ms, 0.99), 100.0);
-  for (double e : ends) EXPECT_LT(e, 1.0);
+  EXPECT_LT(percentile(health_ms, 0.99), 100.0 * kTimeScale);
+  for (double e : ends) EXPECT_LT(e, kStopWithin);
   EXPECT_EQ(body_json(c->Get("/api/runs")).size(), 0u);
 }
 

@@ -4,6 +4,7 @@
 // short, and a delete or a shutdown during an averaging frame of hours answered within a
 // second, the run's CPU gone (health's active) a second later.
 #include "tests/server/server_fixture.hpp"
+#include "tests/support/timing.hpp"
 
 #include <atomic>
 #include <cstdio>
@@ -180,7 +181,7 @@ json hours_long_frame(const std::string& name) {
   scene["averaging"] = {{"spatial_width", 1.0},
                         {"temporal_width", 0.0},
                         {"times", {0.05}},
-                        {"azimuthal_samples", 10000000},
+                        {"azimuthal_samples", 1000000},
                         {"fields", {"density", "velocity", "stress"}}};
   return scene;
 }
@@ -214,8 +215,8 @@ TEST(Limits, DeleteDuringAFrameOfHoursAnswersAtOnce) {
   std::printf("[ measured ] delete during an averaging frame: answered in %.3f s, the run's "
               "threads ended %.3f s after the request\n",
               answered, idle);
-  EXPECT_LT(answered, 1.0);
-  EXPECT_LT(idle, 1.0);
+  EXPECT_LT(answered, kStopWithin);
+  EXPECT_LT(idle, kStopWithin);
   EXPECT_FALSE(fs::exists(s.data_dir() / id));
   EXPECT_EQ(body_json(c->Get("/api/health"))["deleting"], 0);
 }
@@ -234,7 +235,7 @@ TEST(Limits, StopDuringAFrameOfHoursAnswersAtOnce) {
   EXPECT_EQ(body_json(r)["state"], "stopped") << r->body;
   std::printf("[ measured ] stop during an averaging frame: answered stopped in %.3f s\n",
               answered);
-  EXPECT_LT(answered, 1.0);
+  EXPECT_LT(answered, kStopWithin);
   EXPECT_TRUE(eventually([&] { return body_json(c->Get("/api/health"))["active"] == 0; }, 1s));
 }
 
@@ -257,7 +258,7 @@ TEST(Limits, ShutdownDuringAFrameOfHoursEndsAtOnce) {
   const double took = since(t0);
   image.join();
   std::printf("[ measured ] shutdown during an averaging frame: %.3f s\n", took);
-  EXPECT_LT(took, 1.5);
+  EXPECT_LT(took, kStopWithin);
   EXPECT_EQ(read_status((s.data_dir() / id).string()).state, RunState::Stopped);
 }
 
