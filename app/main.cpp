@@ -281,8 +281,9 @@ int cmd_serve(const hopper::Args& a) {
     if (v.empty()) return def;
     char* end = nullptr;
     const double x = std::strtod(v.c_str(), &end);
-    if (end != v.c_str() + v.size() || !(x >= 0) || !std::isfinite(x)) {
-      throw hopper::UsageError(std::string("--") + flag + " must be a number >= 0, got " + v);
+    if (end != v.c_str() + v.size() || !(x >= 0) || !(x < 1e18)) {
+      throw hopper::UsageError(std::string("--") + flag + " must be a number in [0, 1e18), got " +
+                               v);
     }
     return x;
   };

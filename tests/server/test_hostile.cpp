@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <vector>
@@ -78,8 +79,9 @@ TEST(Hostile, CostliestScenesDeletedMidWork) {
   std::vector<std::pair<std::string, json>> scenes;
   {
     json a = base_set();
-    a["averaging.azimuthal_samples"] =
-        static_cast<long long>(costliest(*c, base_set(), "averaging.azimuthal_samples", 16, 1e9, true));
+    const double azimuths = costliest(*c, base_set(), "averaging.azimuthal_samples", 16, 1e9, true);
+    ASSERT_FALSE(std::isnan(azimuths)) << "not even 16 azimuths are admitted";
+    a["averaging.azimuthal_samples"] = static_cast<long long>(azimuths);
     scenes.push_back({"azimuths", a});
     json p = base_set();
     p["hopper.diameter"] = 20.0;
@@ -93,9 +95,10 @@ TEST(Hostile, CostliestScenesDeletedMidWork) {
     scenes.push_back({"snapshots", o});
     json r = base_set();
     const double px = costliest(*c, base_set(), "render.width", 16, 8192, true);
+    ASSERT_FALSE(std::isnan(px)) << "not even 16 pixels wide are admitted";
     r["render.width"] = static_cast<long long>(px);
     r["render.height"] = static_cast<long long>(px);
-    while (!std::isnan(px) && !admitted(*c, r) && r["render.height"].get<long long>() > 16) {
+    while (!admitted(*c, r) && r["render.height"].get<long long>() > 16) {
       r["render.height"] = r["render.height"].get<long long>() * 9 / 10;
     }
     scenes.push_back({"pixels", r});
