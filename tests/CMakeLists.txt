@@ -17,7 +17,14 @@ target_compile_definitions(hopper_unit_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_
   HOPPER_BINARY="$<TARGET_FILE:hopper>")
 add_dependencies(hopper_unit_tests hopper)
 # Short OpenMP barrier spins, as the hopper binary sets for itself (app/main.cpp).
-gtest_discover_tests(hopper_unit_tests PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
+# The tests that time a stop (within a second) run alone: under ctest -j2 on 2 cores another
+# test's work would be timed with them.
+set(HOPPER_TIMED_UNIT_TESTS "StopLatency.*:DiskBudget.*:RunSignal.*")
+gtest_discover_tests(hopper_unit_tests TEST_FILTER "-${HOPPER_TIMED_UNIT_TESTS}"
+  PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
+  ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(hopper_unit_tests TEST_FILTER "${HOPPER_TIMED_UNIT_TESTS}"
+  PROPERTIES LABELS unit RUN_SERIAL TRUE ENVIRONMENT GOMP_SPINCOUNT=10000
   ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
 
 add_executable(hopper_physics_tests ${PHYSICS_TESTS})
@@ -53,7 +60,12 @@ target_link_libraries(hopper_server_tests PRIVATE hopper_server PkgConfig::HTTPL
 target_compile_definitions(hopper_server_tests PRIVATE HOPPER_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   HOPPER_BINARY="$<TARGET_FILE:hopper>")
 add_dependencies(hopper_server_tests hopper)
-gtest_discover_tests(hopper_server_tests PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
+set(HOPPER_TIMED_SERVER_TESTS "Limits.*:Hostile.*")
+gtest_discover_tests(hopper_server_tests TEST_FILTER "-${HOPPER_TIMED_SERVER_TESTS}"
+  PROPERTIES LABELS unit ENVIRONMENT GOMP_SPINCOUNT=10000
+  ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(hopper_server_tests TEST_FILTER "${HOPPER_TIMED_SERVER_TESTS}"
+  PROPERTIES LABELS unit RUN_SERIAL TRUE ENVIRONMENT GOMP_SPINCOUNT=10000
   ENVIRONMENT_MODIFICATION "DISPLAY=unset:" DISCOVERY_TIMEOUT 60)
 
 # The dashboard in Debian's Chromium (playwright-core from tests/browser/package-lock.json):
