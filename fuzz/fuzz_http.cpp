@@ -68,6 +68,13 @@ Service& service() {
   return s;
 }
 
+// Mesa (OSMesa, under VTK) registers an exit handler of its own when a run first draws, after
+// the service was made, so at exit it would run before the service's destructor and free
+// what a run's render thread is still using (ASan: heap-use-after-free in OSMesa at exit). The
+// service is stopped by a handler registered after every input instead, which exit runs first.
+// (hopper serve and hopper run join their threads before they return from main.)
+void stop_service() { service().server->stop(); }
+
 std::string exchange(int port, const std::string& request) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   if (fd < 0) return "";
@@ -111,6 +118,7 @@ bool is_json_error(const std::string& body) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size > 32 * 1024) return 0;
   Service& svc = service();
+  std::atexit(stop_service);
   const std::string in(reinterpret_cast<const char*>(data), size);
   std::size_t at = 0;
   const std::string m = take_line(in, at);

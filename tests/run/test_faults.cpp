@@ -112,13 +112,14 @@ TEST_F(Faults, DiskFullDuringACheckpointWrite) {
   std::printf("[ measured ] limit %lld bytes: %s\n", limit, error.c_str());
 }
 
-// h5py holds snapshots.h5 open (a shared lock) for 8 s from the second snapshot on; the writer
-// waits for it 1.5 s here (10 s by default), then the run fails saying who holds the file.
+// h5py holds snapshots.h5 open (a shared lock) from the second snapshot on until the run has
+// ended; the writer waits for it 1.5 s here (10 s by default), then the run fails saying who
+// holds the file.
 TEST_F(Faults, AReaderHoldingSnapshotsOpenLongerThanTheWriterWaits) {
   const fs::path out = dir_->path() / "held";
   fs::create_directories(out);
   const std::string script = R"(
-import h5py, sys, time
+import h5py, os, sys, time
 path = sys.argv[1]
 deadline = time.time() + 120
 while time.time() < deadline:
@@ -130,7 +131,10 @@ while time.time() < deadline:
     n = len(f['snapshots'])
     if n >= 2:
         print('holding with', n, 'snapshots', flush=True)
-        time.sleep(8)
+        # Until the run has ended (the test then makes the release file), at most 300 s.
+        release = time.time() + 300
+        while not os.path.exists(sys.argv[2]) and time.time() < release:
+            time.sleep(0.05)
         f.close()
         sys.exit(0)
     f.close()
@@ -145,11 +149,13 @@ sys.exit(1)
   std::thread hold([&] {
     // The system python3 (python3-h5py), which a python3 earlier on PATH may hide.
     const std::string cmd = "/usr/bin/python3 " + (out.parent_path() / "hold.py").string() + " " +
-                            (out / "snapshots.h5").string() + " > " +
+                            (out / "snapshots.h5").string() + " " +
+                            (out.parent_path() / "release").string() + " > " +
                             (out.parent_path() / "hold.txt").string() + " 2>&1";
     reader = std::system(cmd.c_str());
   });
   const Process p = test::wait_for(pid, out);
+  std::ofstream(out.parent_path() / "release") << "done\n";
   hold.join();
   ASSERT_EQ(reader, 0) << test::slurp(out.parent_path() / "hold.txt");
   EXPECT_EQ(p.exit_code, 1) << p.err;
