@@ -4,7 +4,8 @@
 # seed corpus (fuzz/corpus/; what a run finds new goes to a scratch copy, not into the tree).
 # Prints each target's executions and coverage; exits non-zero on any finding (crash, hang,
 # leak, UB, a contract break: see the top of each target), leaving the input in build-fuzz/.
-#   bash scripts/fuzz.sh [SECONDS_PER_TARGET]   (default 120)
+#   bash scripts/fuzz.sh [SECONDS_PER_TARGET]   (default 120; HOPPER_FUZZ_SEED, default 1: CI
+#                                               repeats the same search, a finding stays found)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-120}"
@@ -31,7 +32,7 @@ for t in scene http; do
   dict=()
   if [ -f "fuzz/dict_$t.txt" ]; then dict=(-dict="$PWD/fuzz/dict_$t.txt"); fi
   echo "== fuzz_$t for ${seconds} s =="
-  if ! (cd build-fuzz && ./fuzz/fuzz_"$t" "${dict[@]}" -max_total_time="$seconds" \
+  if ! (cd build-fuzz && ./fuzz/fuzz_"$t" "${dict[@]}" -max_total_time="$seconds" -seed="${HOPPER_FUZZ_SEED:-1}" \
          -timeout=30 -rss_limit_mb=4096 -print_final_stats=1 "corpus-$t" 2>&1 | tee "fuzz_$t.log" \
          | grep -E "^#[0-9]+ +(INITED|DONE)|ERROR|SUMMARY|stat::number_of_executed_units|stat::peak_rss"); then
     :
