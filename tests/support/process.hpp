@@ -28,14 +28,24 @@ struct Process {
   std::string out, err;
 };
 
+// `hopper ARGS...` (HOPPER_BINARY) as exec wants it: argv points into strings.
+struct HopperArgv {
+  explicit HopperArgv(const std::vector<std::string>& args) : strings{HOPPER_BINARY} {
+    strings.insert(strings.end(), args.begin(), args.end());
+    for (std::string& a : strings) argv.push_back(a.data());
+    argv.push_back(nullptr);
+  }
+  HopperArgv(const HopperArgv&) = delete;
+  HopperArgv& operator=(const HopperArgv&) = delete;
+  std::vector<std::string> strings;
+  std::vector<char*> argv;
+};
+
 // Starts `hopper ARGS...` (HOPPER_BINARY) with stdout and stderr into DIR/stdout.txt and
 // DIR/stderr.txt. Returns its pid, or -1 (and a test failure) when it cannot be started.
 inline pid_t spawn_hopper(const std::vector<std::string>& args, const std::filesystem::path& dir) {
-  std::vector<std::string> argv_s = {HOPPER_BINARY};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (std::string& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
+  HopperArgv command(args);
+  std::vector<char*>& argv = command.argv;
   const std::string out = (dir / "stdout.txt").string(), err = (dir / "stderr.txt").string();
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
@@ -56,11 +66,8 @@ inline pid_t spawn_hopper(const std::vector<std::string>& args, const std::files
 // (RLIMIT_FSIZE, SIGXFSZ ignored): a write past it fails with EFBIG as on a full disk.
 inline pid_t spawn_hopper_file_limit(const std::vector<std::string>& args,
                                      const std::filesystem::path& dir, long long max_file_bytes) {
-  std::vector<std::string> argv_s = {HOPPER_BINARY};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (std::string& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
+  HopperArgv command(args);
+  std::vector<char*>& argv = command.argv;
   const std::string out = (dir / "stdout.txt").string(), err = (dir / "stderr.txt").string();
   const pid_t pid = fork();
   if (pid < 0) {
