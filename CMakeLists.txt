@@ -38,7 +38,9 @@ endif()
 if(HOPPER_SANITIZE)
   # GCC 12 reports false maybe-uninitialized warnings inside libstdc++ (std::regex, std::function)
   # once sanitizers change inlining; the sanitizer build is for run-time errors.
-  list(APPEND HOPPER_WARNINGS -Wno-maybe-uninitialized)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    list(APPEND HOPPER_WARNINGS -Wno-maybe-uninitialized)
+  endif()
   add_compile_options(-fsanitize=${HOPPER_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${HOPPER_SANITIZE})
   # Tests that time things (a stop within a second) allow for the sanitizers' slowdown.

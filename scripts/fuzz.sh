@@ -26,6 +26,7 @@ export ASAN_OPTIONS=detect_leaks=1
 export LSAN_OPTIONS="suppressions=$PWD/.ci/lsan.supp:print_suppressions=0"
 export OMP_NUM_THREADS=1
 status=0
+rm -f build-fuzz/crash-* build-fuzz/timeout-* build-fuzz/leak-* build-fuzz/oom-*
 for t in scene http; do
   work="build-fuzz/corpus-$t"
   rm -rf "$work" && mkdir -p "$work" && cp fuzz/corpus/"$t"/* "$work"/
@@ -39,7 +40,13 @@ for t in scene http; do
   fi
   if grep -qE "ERROR: (libFuzzer|AddressSanitizer|LeakSanitizer)|runtime error:|==[0-9]+==ABORTING" \
        "build-fuzz/fuzz_$t.log"; then
-    echo "fuzz_$t: a finding, see build-fuzz/fuzz_$t.log (the input is in build-fuzz/)"
+    echo "fuzz_$t: a finding, see build-fuzz/fuzz_$t.log (the input is in build-fuzz/); its report:"
+    # What the harness said and the sanitizer's stack, so a CI log shows the finding itself.
+    grep -v -E "^#[0-9]+ " "build-fuzz/fuzz_$t.log" | grep -A60 -m1 -E \
+      "^(no HTTP answer|status [0-9]+ )|ERROR: |runtime error:" | head -120 || true
+    for f in build-fuzz/crash-* build-fuzz/timeout-* build-fuzz/leak-* build-fuzz/oom-*; do
+      [ -f "$f" ] && { echo "-- $f (first 600 bytes):"; head -c 600 "$f" | cat -v; echo; }
+    done
     status=1
   fi
 done

@@ -42,21 +42,25 @@ void send_error(Response& res, int status, const std::string& message) {
   send_json(res, status, {{"error", message}});
 }
 
-// Every handler answers its failures as JSON with the status they call for, whole: httplib
-// cuts a routed answer's body to the Range a request asked for, whatever its status (found by
-// fuzz/fuzz_http: a 404 for /api/runs/BAD/snapshots.h5 with "Range: bytes=0-99" sent the first
-// 100 bytes of its JSON), so an error answer drops the request's ranges first. The Request is
-// httplib's own non-const object, handed to handlers as const.
+// Every error answer is sent whole: httplib cuts the body of a routed answer, and of one its
+// error handler made, to the Range a request asked for, whatever the status (found by
+// fuzz/fuzz_http: a 404 for /api/runs/BAD/snapshots.h5, and one for an unknown path, with
+// "Range: bytes=0-99" sent the first 100 bytes of their JSON), so an error answer drops the
+// request's ranges. The Request is httplib's own non-const object, handed to handlers as const.
+void drop_ranges(const Request& req) { const_cast<Request&>(req).ranges.clear(); }
+
+// Every handler answers its failures as JSON with the status they call for, whole.
 httplib::Server::Handler guarded(httplib::Server::Handler h) {
   return [h = std::move(h)](const Request& req, Response& res) {
     const auto error = [&](int status, const std::string& message) {
-      const_cast<Request&>(req).ranges.clear();
+      drop_ranges(req);
       send_error(res, status, message);
     };
     try {
       h(req, res);
+      if (res.status >= 400) drop_ranges(req);  // an error the handler answered itself
     } catch (const ServiceError& e) {
-      const_cast<Request&>(req).ranges.clear();
+      drop_ranges(req);
       json body = {{"error", e.what()}};
       if (e.detail.is_object()) body.update(e.detail);
       send_json(res, e.status, body);
@@ -269,6 +273,7 @@ void HttpServer::Impl::routes() {
     if (!res.body.empty() || res.content_length_ > 0) {
       return httplib::Server::HandlerResponse::Unhandled;
     }
+    drop_ranges(req);
     std::string message = status_text(res.status);
     if (res.status == 404) message += ": " + req.method + " " + req.path;
     if (res.status == 413) {
@@ -277,7 +282,8 @@ void HttpServer::Impl::routes() {
     send_json(res, res.status, {{"error", message}});
     return httplib::Server::HandlerResponse::Handled;
   }));
-  http.set_exception_handler([](const Request&, Response& res, std::exception_ptr ep) {
+  http.set_exception_handler([](const Request& req, Response& res, std::exception_ptr ep) {
+    drop_ranges(req);
     std::string what = "internal error";
     try {
       if (ep) std::rethrow_exception(ep);
@@ -298,6 +304,7 @@ void HttpServer::Impl::routes() {
         return httplib::Server::HandlerResponse::Unhandled;
       }
       res.set_header("WWW-Authenticate", "Bearer realm=\"hopper\"");
+      drop_ranges(req);
       send_error(res, 401,
                  req.has_header("Authorization")
                      ? "the Authorization header does not carry this service's token"

@@ -17,7 +17,9 @@
 // masked operations of <experimental/simd> start from: a known false positive of its
 // -Wmaybe-uninitialized, silenced for that header only.
 #pragma GCC diagnostic push
+#if !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include <experimental/simd>
 #pragma GCC diagnostic pop

@@ -374,17 +374,26 @@ TEST(Api, BytesThatAreNotUtf8AreAnsweredAsJsonErrors) {
   EXPECT_EQ(r->status, 200);
 }
 
-// Found by fuzz/fuzz_http: an error answer to a request with a Range header was cut to the
-// range (httplib applies it to any routed answer), leaving half a JSON object.
+// Found by fuzz/fuzz_http (twice): an error answer to a request with a Range header was cut to
+// the range (httplib applies it to any routed answer and to its error handler's), leaving half
+// a JSON object. Each way an error answer is made: a handler's refusal, no route at all (the
+// error handler), the token check before routing.
 TEST(Api, AnErrorAnswerIsWholeWhateverRangeWasAsked) {
+  const auto expect_whole = [](int port, const std::string& target, int status) {
+    const std::string answer =
+        raw_http(port, "GET " + target + " HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                       "Range: bytes=0-9\r\nConnection: close\r\n\r\n");
+    EXPECT_EQ(raw_status(answer), status) << answer;
+    const json j = json::parse(raw_body(answer), nullptr, false);
+    EXPECT_TRUE(j.is_object() && j.contains("error")) << answer;
+    EXPECT_EQ(answer.find("Content-Range"), std::string::npos) << answer;
+  };
   TestServer s;
-  const std::string answer =
-      raw_http(s.port(), "GET /api/runs/000000000000/snapshots.h5 HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                         "Range: bytes=0-9\r\nConnection: close\r\n\r\n");
-  EXPECT_EQ(raw_status(answer), 404) << answer;
-  const json j = json::parse(raw_body(answer), nullptr, false);
-  EXPECT_TRUE(j.is_object() && j.contains("error")) << answer;
-  EXPECT_EQ(answer.find("Content-Range"), std::string::npos) << answer;
+  expect_whole(s.port(), "/api/runs/000000000000/snapshots.h5", 404);
+  expect_whole(s.port(), "/\xc5\xc5\xc5/api/runs/000000000000/snapshots.h5", 404);
+  expect_whole(s.port(), "/no/such/path/at/all/in/this/service", 404);
+  TestServer guarded([](server::ServerOptions& o) { o.token = "a-token-of-this-service-1234567"; });
+  expect_whole(guarded.port(), "/api/runs", 401);
 }
 
 }  // namespace
