@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "app/bench.hpp"
+#include "app/chart.hpp"
 #include "app/cli.hpp"
 #include "app/progress.hpp"
 #include "run/estimate.hpp"
@@ -42,6 +43,7 @@ const char* kUsage =
     "               [--settled SNAPSHOTS.h5] [--save-settled FILE.h5] [--set ...]\n"
     "  hopper average RUN_DIR [--set averaging.KEY=VALUE]... [--out DIR]\n"
     "  hopper probe RUN_DIR --r R --z Z\n"
+    "  hopper chart SPEC.json --out FILE.png [--width W] [--height H]   (a line chart: README)\n"
     "  hopper sweep SCENE.json --vary KEY.PATH=V1,V2,... [--vary ...] [--reference KEY.PATH=V]...\n"
     "               [--out DIR] [--threads K] [--set KEY.PATH=VALUE]...   (hopper sweep --help)\n"
     "  hopper serve [--host H] [--port P] [--data DIR] [--max-concurrent N] [--max-queued N]\n"
@@ -218,6 +220,24 @@ int cmd_probe(const hopper::Args& a) {
   return 0;
 }
 
+// A line chart from a JSON spec (app/chart.hpp); exit 2 for a bad spec, 1 for a file.
+int cmd_chart(const hopper::Args& a) {
+  if (a.positional.size() != 1) throw hopper::UsageError("chart takes one SPEC.json");
+  if (!a.has("out")) throw hopper::UsageError("chart needs --out FILE.png");
+  const long long w = a.get_int("width", 1200), h = a.get_int("height", 520);
+  if (w < 16 || w > 8192 || h < 16 || h > 8192) {
+    throw hopper::UsageError("--width and --height must be in [16, 8192]");
+  }
+  try {
+    hopper::draw_chart_file(a.positional[0], a.get("out", ""), static_cast<int>(w),
+                            static_cast<int>(h));
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "hopper chart: " << a.positional[0] << ": " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}
+
 // Runs the scene once per combination of the varied values (app/sweep.hpp); the table on
 // stdout, progress on stderr.
 int cmd_sweep(const hopper::Args& a) {
@@ -380,7 +400,7 @@ int main(int argc, char** argv) {
         {"out", "threads", "steps", "repeat", "settled", "save-settled", "host", "port", "data",
          "web", "scenes", "start", "max-concurrent", "max-queued", "max-runs", "max-particles", "max-body",
          "http-threads", "vary", "reference", "r", "z", "token", "max-work", "max-output-bytes",
-         "max-stop-latency", "min-free-bytes"},
+         "max-stop-latency", "min-free-bytes", "width", "height"},
         {"effects", "averaging", "help", "json", "resume"});
     if (a.command == "run") return cmd_run(a);
     if (a.command == "resume") return cmd_resume(a);
@@ -389,6 +409,7 @@ int main(int argc, char** argv) {
     if (a.command == "average") return cmd_average(a);
     if (a.command == "probe") return cmd_probe(a);
     if (a.command == "sweep") return cmd_sweep(a);
+    if (a.command == "chart") return cmd_chart(a);
     if (a.command == "serve") return cmd_serve(a);
     if (a.command == "help" || a.command == "--help" || a.command == "-h" || a.has("help")) {
       std::cout << kUsage;

@@ -1,6 +1,7 @@
-// weighting_function (Fig. 4): the temporal f(s) and spatial g(s) kernels for several widths,
-// as two line charts (vtkChartXY) side by side; and `hopper sweep`'s pareto.png, error against
-// cost (a vtkChartXY of points, with a context item of its own for the point labels).
+// Line charts of panels side by side (render_line_chart: Figs. 4-6 of docs/paper.md), of which
+// weighting_function (Fig. 4) is one: the temporal f(s) and spatial g(s) kernels for several
+// widths; and `hopper sweep`'s pareto.png, error against cost (a vtkChartXY of points, with a
+// context item of its own for the point labels).
 #include <vtkAxis.h>
 #include <vtkChartLegend.h>
 #include <vtkChartXY.h>
@@ -21,9 +22,11 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <string>
 
 #include "render/frame_common.hpp"
 #include "render/images.hpp"
+#include "render/run_renders.hpp"
 
 namespace hopper {
 
@@ -41,40 +44,8 @@ std::string width_name(const char* symbol, double w) {
   return text;
 }
 
-// One chart: columns s, then one value column per width.
-vtkSmartPointer<vtkChartXY> kernel_chart(const std::string& title, const char* x_title,
-                                         const char* y_title, const char* symbol,
-                                         const std::vector<double>& widths, double s_min,
-                                         double s_max,
-                                         const std::function<double(double, double)>& value,
-                                         int font) {
-  constexpr int kSamples = 401;
-  auto table = vtkSmartPointer<vtkTable>::New();
-  auto s = vtkSmartPointer<vtkDoubleArray>::New();
-  s->SetName("s");
-  s->SetNumberOfValues(kSamples);
-  for (int k = 0; k < kSamples; ++k) s->SetValue(k, s_min + (s_max - s_min) * k / (kSamples - 1));
-  table->AddColumn(s);
-  for (const double w : widths) {
-    auto col = vtkSmartPointer<vtkDoubleArray>::New();
-    col->SetName(width_name(symbol, w).c_str());
-    col->SetNumberOfValues(kSamples);
-    for (int k = 0; k < kSamples; ++k) col->SetValue(k, value(w, s->GetValue(k)));
-    table->AddColumn(col);
-  }
-  auto chart = vtkSmartPointer<vtkChartXY>::New();
-  chart->SetTitle(title);
-  chart->GetTitleProperties()->SetFontSize(font + 2);
-  chart->GetTitleProperties()->SetColor(0, 0, 0);
-  chart->SetShowLegend(true);
-  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
-  for (std::size_t k = 0; k < widths.size(); ++k) {
-    vtkPlot* line = chart->AddPlot(vtkChart::LINE);
-    line->SetInputData(table, 0, static_cast<vtkIdType>(k + 1));
-    const unsigned char* c = kPalette[k % kColours];
-    line->SetColor(c[0], c[1], c[2], 255);
-    line->SetWidth(2.0);
-  }
+void style_axes(vtkChartXY* chart, const std::string& x_title, const std::string& y_title,
+                int font) {
   for (const int a : {vtkAxis::BOTTOM, vtkAxis::LEFT}) {
     vtkAxis* axis = chart->GetAxis(a);
     axis->SetTitle(a == vtkAxis::BOTTOM ? x_title : y_title);
@@ -83,12 +54,97 @@ vtkSmartPointer<vtkChartXY> kernel_chart(const std::string& title, const char* x
     axis->GetLabelProperties()->SetFontSize(font - 1);
     axis->GetLabelProperties()->SetColor(0, 0, 0);
   }
-  chart->GetAxis(vtkAxis::BOTTOM)->SetBehavior(vtkAxis::FIXED);
-  chart->GetAxis(vtkAxis::BOTTOM)->SetRange(s_min, s_max);
+}
+
+// One panel: a table of two columns (x, y) per series, since series need not share their x.
+vtkSmartPointer<vtkChartXY> line_panel(const LinePanel& p, int font) {
+  auto chart = vtkSmartPointer<vtkChartXY>::New();
+  chart->SetTitle(p.title);
+  chart->GetTitleProperties()->SetFontSize(font + 2);
+  chart->GetTitleProperties()->SetColor(0, 0, 0);
+  chart->SetShowLegend(true);
+  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
+  std::size_t points = 0;
+  for (std::size_t k = 0; k < p.series.size(); ++k) {
+    const LineSeries& s = p.series[k];
+    if (s.x.size() != s.y.size()) {
+      throw RenderInputError("line chart \"" + p.title + "\": series \"" + s.name + "\" has " +
+                             std::to_string(s.x.size()) + " x and " + std::to_string(s.y.size()) +
+                             " y values");
+    }
+    auto table = vtkSmartPointer<vtkTable>::New();
+    auto x = vtkSmartPointer<vtkDoubleArray>::New();
+    x->SetName("x");
+    auto y = vtkSmartPointer<vtkDoubleArray>::New();
+    y->SetName(s.name.c_str());
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
+      x->InsertNextValue(s.x[i]);
+      y->InsertNextValue(s.y[i]);
+    }
+    if (x->GetNumberOfValues() == 0) continue;
+    points += static_cast<std::size_t>(x->GetNumberOfValues());
+    table->AddColumn(x);
+    table->AddColumn(y);
+    vtkPlot* line = chart->AddPlot(vtkChart::LINE);
+    line->SetInputData(table, 0, 1);
+    const unsigned char* c = kPalette[k % kColours];
+    line->SetColor(c[0], c[1], c[2], 255);
+    line->SetWidth(2.0);
+  }
+  if (points == 0) throw RenderInputError("line chart \"" + p.title + "\": no finite point");
+  style_axes(chart, p.x_title, p.y_title, font);
+  if (p.x_min < p.x_max) {
+    chart->GetAxis(vtkAxis::BOTTOM)->SetBehavior(vtkAxis::FIXED);
+    chart->GetAxis(vtkAxis::BOTTOM)->SetRange(p.x_min, p.x_max);
+  }
   return chart;
 }
 
+// The samples of one kernel for several widths: a series per width over [s_min, s_max].
+LinePanel kernel_panel(std::string title, std::string x_title, std::string y_title,
+                       const char* symbol, const std::vector<double>& widths, double s_min,
+                       double s_max, const std::function<double(double, double)>& value) {
+  constexpr int kSamples = 401;
+  LinePanel p{std::move(title), std::move(x_title), std::move(y_title), {}, s_min, s_max};
+  for (const double w : widths) {
+    LineSeries s{width_name(symbol, w), {}, {}};
+    for (int k = 0; k < kSamples; ++k) {
+      s.x.push_back(s_min + (s_max - s_min) * k / (kSamples - 1));
+      s.y.push_back(value(w, s.x.back()));
+    }
+    p.series.push_back(std::move(s));
+  }
+  return p;
+}
+
 }  // namespace
+
+Image render_line_chart(const LineChartInput& in, const ImageOptions& opt) {
+  if (in.panels.empty()) throw RenderInputError("line chart \"" + in.title + "\": no panel");
+  Canvas c(opt.width, opt.height);
+  const int font = c.font_size(0.026);
+  std::vector<vtkSmartPointer<vtkChartXY>> charts;
+  for (const LinePanel& p : in.panels) charts.push_back(line_panel(p, font));
+
+  // Side by side below the title, each 0.98 / n of the width less a gap.
+  const float W = static_cast<float>(opt.width), H = static_cast<float>(opt.height);
+  const float n = static_cast<float>(charts.size());
+  const float cell = 0.98f / n;
+  auto scene = vtkSmartPointer<vtkContextScene>::New();
+  for (std::size_t k = 0; k < charts.size(); ++k) {
+    charts[k]->SetAutoSize(false);
+    charts[k]->SetSize(vtkRectf((0.01f + cell * static_cast<float>(k)) * W, 0.01f * H,
+                                (cell - 0.02f) * W, 0.87f * H));
+    scene->AddItem(charts[k]);
+  }
+  auto actor = vtkSmartPointer<vtkContextActor>::New();
+  actor->SetScene(scene);
+  c.renderer()->AddActor(actor);
+  scene->SetRenderer(c.renderer());
+  c.add_title(in.title);
+  return c.render();
+}
 
 Image render_weighting_function(const WeightingInput& in, const ImageOptions& opt) {
   // Widths of the paper's Fig. 4 and the scene's own.
@@ -104,33 +160,17 @@ Image render_weighting_function(const WeightingInput& in, const ImageOptions& op
   const std::vector<double> lp = widths_with(in.spatial_width);
   const double t_support = TemporalKernel(in.kernel, lt.back()).support();
   const double s_support = SpatialKernel(in.kernel, lp.back()).support();
-
-  Canvas c(opt.width, opt.height);
-  const int font = c.font_size(0.026);
   const std::string kernel = kernel_name(in.kernel);
-  auto f_chart = kernel_chart(
+  LineChartInput chart;
+  chart.title = "weighting_function (" + kernel + " kernel)  " + discharge_time_text(in.discharge_time);
+  chart.panels.push_back(kernel_panel(
       "(a) f(s), eq. 24, kernel " + kernel, "s [sqrt(d/g)]", "f(s) [1/sqrt(d/g)]", "L_t", lt,
       -1.02 * t_support, 1.02 * t_support,
-      [&](double w, double s) { return TemporalKernel(in.kernel, w)(s); }, font);
-  auto g_chart = kernel_chart(
+      [&](double w, double s) { return TemporalKernel(in.kernel, w)(s); }));
+  chart.panels.push_back(kernel_panel(
       "(b) g(s), eq. 25, kernel " + kernel, "s [d]", "g(s) [1/d^3]", "L_p", lp, 0,
-      1.02 * s_support, [&](double w, double s) { return SpatialKernel(in.kernel, w)(s); }, font);
-
-  const float W = static_cast<float>(opt.width), H = static_cast<float>(opt.height);
-  auto scene = vtkSmartPointer<vtkContextScene>::New();
-  f_chart->SetAutoSize(false);
-  f_chart->SetSize(vtkRectf(0.01f * W, 0.01f * H, 0.48f * W, 0.87f * H));
-  g_chart->SetAutoSize(false);
-  g_chart->SetSize(vtkRectf(0.51f * W, 0.01f * H, 0.48f * W, 0.87f * H));
-  scene->AddItem(f_chart);
-  scene->AddItem(g_chart);
-  auto actor = vtkSmartPointer<vtkContextActor>::New();
-  actor->SetScene(scene);
-  c.renderer()->AddActor(actor);
-  scene->SetRenderer(c.renderer());
-  c.add_title("weighting_function (" + kernel + " kernel)  " +
-              discharge_time_text(in.discharge_time));
-  return c.render();
+      1.02 * s_support, [&](double w, double s) { return SpatialKernel(in.kernel, w)(s); }));
+  return render_line_chart(chart, opt);
 }
 
 // ---- pareto.png ------------------------------------------------------------------------------
@@ -313,15 +353,11 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout
     line->SetWidth(1.5);
     line->GetPen()->SetLineType(vtkPen::DASH_LINE);
   }
+  style_axes(chart, in.x_title + (log_x ? " (log)" : ""),
+             in.y_title + (log_y ? " (log; 0 not shown)" : ""), font);
   for (const int a : {vtkAxis::BOTTOM, vtkAxis::LEFT}) {
     vtkAxis* axis = chart->GetAxis(a);
     const bool bottom = a == vtkAxis::BOTTOM;
-    axis->SetTitle(bottom ? in.x_title + (log_x ? " (log)" : "")
-                          : in.y_title + (log_y ? " (log; 0 not shown)" : ""));
-    axis->GetTitleProperties()->SetFontSize(font);
-    axis->GetTitleProperties()->SetColor(0, 0, 0);
-    axis->GetLabelProperties()->SetFontSize(font - 1);
-    axis->GetLabelProperties()->SetColor(0, 0, 0);
     axis->SetLogScale(bottom ? log_x : log_y);
     // A linear axis: ticks spaced for their labels to fit (the default crowds them). A log axis
     // keeps the default, which labels the decades.

@@ -52,8 +52,30 @@ Image render_velocity_vectors(const Snapshot& s, const ImageOptions& options);
 // when the snapshot has no contacts.
 Image render_force_network(const Snapshot& s, const ImageOptions& options);
 
-// Fig. 4: f(s) (eq. 24) for several L_t and g(s) (eq. 25) for several L_p, as line charts, for
-// the scene's kernel; the scene's own widths are among those drawn.
+// A line chart of one or more panels side by side under one title (Fig. 4 below; Figs. 5-6 of
+// docs/paper.md through `hopper chart`): each panel a vtkChartXY with a line per series, in
+// the palette's order, a legend, its title and axis titles. Points whose x or y is not finite
+// are left out. The x axis spans [x_min, x_max] when x_min < x_max, otherwise the data's.
+// Throws RenderInputError without panels, for a series whose x and y differ in length, or a
+// panel with no finite point.
+struct LineSeries {
+  std::string name;           // legend entry
+  std::vector<double> x, y;   // as many of each
+};
+struct LinePanel {
+  std::string title, x_title, y_title;
+  std::vector<LineSeries> series;
+  double x_min = 0, x_max = 0;
+};
+struct LineChartInput {
+  std::string title;
+  std::vector<LinePanel> panels;
+};
+Image render_line_chart(const LineChartInput& in, const ImageOptions& options);
+
+// Fig. 4: f(s) (eq. 24) for several L_t and g(s) (eq. 25) for several L_p, as a line chart of
+// two panels (render_line_chart), for the scene's kernel; the scene's own widths are among
+// those drawn.
 struct WeightingInput {
   KernelKind kernel = KernelKind::SB;
   double spatial_width = 4, temporal_width = 4;  // the scene's L_p [d], L_t [sqrt(d/g)]
