@@ -158,18 +158,20 @@ claim("flow_patterns",
       "q(z) = u_z(r = 6) / u_z(r = 0) on each grid row up to 4 d below the free surface (density "
       "half the bulk's, r <= 5): plug where q >= 0.8, converging where q < 0.5; transition height "
       "= lowest row from which q >= 0.8 up to the top; agree if both zones and a stagnant corner "
-      "(row 6) exist at t = 60 and 120",
+      "(as in the stagnant-corner row) exist at t = 60 and 120",
       "; ".join("t = %d: converging up to z = %s, plug from z = %s to the surface at %s" % (
           t, fmt(z[t]["converging_to"]), fmt(z[t]["plug_from"]), fmt(z[t]["surface"]))
           for t in TIMES),
       three)
-plug_h = [z[t]["surface"] - z[t]["plug_from"] for t in TIMES]
+# A plug zone that has gone (no row with q >= 0.8 below the top) has height 0.
+plug_h = [0.0 if math.isnan(z[t]["plug_from"]) else z[t]["surface"] - z[t]["plug_from"]
+          for t in TIMES]
 conv_h = [z[t]["converging_to"] for t in TIMES + (240.0,)]
 claim("zones_in_time",
       "The plug-flow zone shrinks with the discharge; the converging zone varies little before "
       "t = 180 and then shrinks (sec. 3.2, conclusions).",
-      "plug zone = surface - transition height; converging zone = its top row (claim 2's "
-      "thresholds); agree if the plug zone shrinks 60 -> 120 -> 180 and the converging top "
+      "plug zone = surface - transition height (0 when no row is plug flow); converging zone = "
+      "its top row (the flow-pattern row's thresholds); agree if the plug zone shrinks 60 -> 120 -> 180 and the converging top "
       "changes by <= 2 d from 60 to 180",
       "plug zone %s d; converging zone up to %s d (t = 60, 120, 180, 240)" % (
           " / ".join(fmt(h) for h in plug_h), " / ".join(fmt(h) for h in conv_h)),
@@ -545,8 +547,13 @@ def chart(title, panels):
 
 def panel(title, x_title, y_title, series_):
     return {"title": title, "x_title": x_title, "y_title": y_title,
-            "series": [{"name": n, "x": list(map(float, x)), "y": list(map(float, y))}
-                       for n, x, y in series_]}
+            "series": [{"name": n, "x": finite(x), "y": finite(y)} for n, x, y in series_]}
+
+
+def finite(values):
+    """Numbers for JSON: NaN (which json.dump would write as the non-JSON NaN) as null, a point
+    `hopper chart` leaves out."""
+    return [float(v) if v is not None and math.isfinite(v) else None for v in values]
 
 
 for fig, idx, qty, unit in (("fig5", 1, "v_z", "sqrt(dg)"),
