@@ -44,6 +44,17 @@ std::string width_name(const char* symbol, double w) {
   return text;
 }
 
+// A chart with its title and legend in the house style (line charts and pareto.png).
+vtkSmartPointer<vtkChartXY> new_chart(const std::string& title, int font) {
+  auto chart = vtkSmartPointer<vtkChartXY>::New();
+  chart->SetTitle(title);
+  chart->GetTitleProperties()->SetFontSize(font + 2);
+  chart->GetTitleProperties()->SetColor(0, 0, 0);
+  chart->SetShowLegend(true);
+  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
+  return chart;
+}
+
 void style_axes(vtkChartXY* chart, const std::string& x_title, const std::string& y_title,
                 int font) {
   for (const int a : {vtkAxis::BOTTOM, vtkAxis::LEFT}) {
@@ -58,12 +69,7 @@ void style_axes(vtkChartXY* chart, const std::string& x_title, const std::string
 
 // One panel: a table of two columns (x, y) per series, since series need not share their x.
 vtkSmartPointer<vtkChartXY> line_panel(const LinePanel& p, int font) {
-  auto chart = vtkSmartPointer<vtkChartXY>::New();
-  chart->SetTitle(p.title);
-  chart->GetTitleProperties()->SetFontSize(font + 2);
-  chart->GetTitleProperties()->SetColor(0, 0, 0);
-  chart->SetShowLegend(true);
-  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
+  vtkSmartPointer<vtkChartXY> chart = new_chart(p.title, font);
   std::size_t points = 0;
   for (std::size_t k = 0; k < p.series.size(); ++k) {
     const LineSeries& s = p.series[k];
@@ -274,12 +280,7 @@ Image render_pareto(const ParetoInput& in, const ImageOptions& opt, ParetoLayout
 
   Canvas c(opt.width, opt.height);
   const int font = c.font_size(0.026);
-  auto chart = vtkSmartPointer<vtkChartXY>::New();
-  chart->SetTitle(in.title);
-  chart->GetTitleProperties()->SetFontSize(font + 2);
-  chart->GetTitleProperties()->SetColor(0, 0, 0);
-  chart->SetShowLegend(true);
-  chart->GetLegend()->GetLabelProperties()->SetFontSize(font);
+  vtkSmartPointer<vtkChartXY> chart = new_chart(in.title, font);
   // Top right, over the room left above the points (the error axis reaches well above them).
   chart->GetLegend()->SetHorizontalAlignment(vtkChartLegend::RIGHT);
   chart->GetLegend()->SetVerticalAlignment(vtkChartLegend::TOP);
