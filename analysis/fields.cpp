@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
@@ -145,6 +146,9 @@ struct Sample {
   CellIndex particle_cells;
   std::vector<double> px, py, pz, mass, inertia;
   std::vector<Vec3> v, w;
+  // Per particle, half the sum of m_ij + m_ji over its pair contacts: eq. 17 gathered at the
+  // centres (the continuous average's spin supply; only when it is asked for).
+  std::vector<Vec3> spin;
   CellIndex pair_cells, wall_cells;
   std::vector<PairItem> pairs;
   std::vector<WallItem> walls;
@@ -233,11 +237,24 @@ Sample prepare(const WeightedSample& ws, double rho_p, const SpatialKernel& g, c
     return static_cast<std::size_t>(k);
   };
 
+  std::vector<std::uint32_t> sorted_at;  // snapshot index -> sorted position
+  if (need.spin) {
+    sorted_at.resize(n);
+    for (std::size_t k = 0; k < n; ++k) sorted_at[order[k]] = static_cast<std::uint32_t>(k);
+    s.spin.assign(n, Vec3::Zero());
+  }
   std::vector<Vec3> pair_mid, wall_mid;
   for (const ContactRecord& c : snap.contacts) {
-    const Vec3& xi = snap.position[index(c.i)];
+    const std::size_t ci = index(c.i);
+    const Vec3& xi = snap.position[ci];
     if (c.j >= 0) {
-      const Vec3 d = snap.position[index(c.j)] - xi;
+      const std::size_t cj = index(c.j);
+      const Vec3 d = snap.position[cj] - xi;
+      if (need.spin) {
+        const Vec3 half = 0.5 * (c.torque_i + c.torque_j);
+        s.spin[sorted_at[ci]] += half;
+        s.spin[sorted_at[cj]] += half;
+      }
       s.pairs.push_back(
           {xi, d, c.force, c.torque_i - c.torque_j, c.torque_i + c.torque_j, 0.5 * d.norm()});
       s.pair_reach = std::max(s.pair_reach, s.pairs.back().reach);
@@ -448,6 +465,9 @@ class Engine {
     particles_ = pick_particles(need_);
     contacts_ = pick_contacts(need_);
   }
+  const std::vector<Sample>& samples() const { return samples_; }
+  const SpatialKernel& kernel() const { return g_; }
+  const Needs& needs() const { return need_; }
   void sums_at(const Vec3& x, Sums& out) const {
     out.clear();
     for (const Sample& s : samples_) {
@@ -519,14 +539,511 @@ void totals(Frame& f, const FieldSelection& sel) {
               f.couple_stress_wall);
 }
 
+// ---- The continuous azimuthal average (azimuthal_samples 0): ring kernels on a lattice ----
+//
+// A point at radius r_p, azimuth phi_p and height z_p is seen from the ring of a grid point
+// (r, z) at squared distances (r - r_p)^2 + (z - z_p)^2 + 4 r r_p sin^2(alpha/2), alpha = theta -
+// phi_p, and the basis at theta is the one at phi_p turned by alpha (eq. 20-22). A vector q or
+// tensor M the point carries, written in the basis at phi_p, therefore adds to the ring's
+// average, g being even in alpha (H_m: SpatialKernel::ring_harmonics),
+//   u_r += H_1 q_r, u_th += H_1 q_th, u_z += H_0 q_z,
+//   T_rr, T_thth += H_0 (M_rr + M_thth)/2 +- H_2 (M_rr - M_thth)/2,
+//   T_rth, T_thr += +-H_0 (M_rth - M_thr)/2 + H_2 (M_rth + M_thr)/2,
+//   T_rz, T_thz, T_zr, T_zth += H_1 M_.., T_zz += H_0 M_zz:
+// every sum is a channel carried by one harmonic. The points (particles, and the Gauss-Legendre
+// points of branches and wall rays) are spread onto a lattice in (r_p, z_p) of spacing
+// delta = h / per_cell by cubic Lagrange weights, and each grid point gathers the lattice
+// through H_m tabulated at the lattice's offsets (z is translation invariant, so one table per
+// (r_i, r_k) serves every z).
+
+// Where the parts of a vector or tensor sit among a lattice's channels.
+struct VecSlots {
+  int z = -1, r = -1, t = -1;  // z by H_0; r, theta by H_1
+};
+struct TenSlots {
+  int mean = -1, skew = -1, zz = -1;       // H_0: (M_rr + M_thth)/2, (M_rth - M_thr)/2, M_zz
+  int rz = -1, tz = -1, zr = -1, zt = -1;  // H_1
+  int diff = -1, sym = -1;                 // H_2: (M_rr - M_thth)/2, (M_rth + M_thr)/2
+};
+
+// Hands out channels by harmonic, each harmonic's in a run starting at base[m].
+class SlotCounter {
+ public:
+  explicit SlotCounter(const std::array<int, 3>& base) : next_(base) {}
+  int scalar() { return next_[0]++; }
+  VecSlots vec() { return {next_[0]++, next_[1]++, next_[1]++}; }
+  TenSlots ten() {
+    TenSlots t;
+    t.mean = next_[0]++;
+    t.skew = next_[0]++;
+    t.zz = next_[0]++;
+    t.rz = next_[1]++;
+    t.tz = next_[1]++;
+    t.zr = next_[1]++;
+    t.zt = next_[1]++;
+    t.diff = next_[2]++;
+    t.sym = next_[2]++;
+    return t;
+  }
+  const std::array<int, 3>& next() const { return next_; }
+
+ private:
+  std::array<int, 3> next_;
+};
+
+struct ChannelGroup {
+  int begin, end, harmonic;
+};
+
+// The channels of one kind of point, from make(SlotCounter&): counted once, then placed from
+// `offset` on, grouped by harmonic (the groups appended to `groups`); `offset` moves past them.
+template <class Make>
+auto place_channels(int& offset, std::vector<ChannelGroup>& groups, Make make) {
+  SlotCounter count({0, 0, 0});
+  make(count);
+  const std::array<int, 3> n = count.next();
+  SlotCounter place({offset, offset + n[0], offset + n[0] + n[1]});
+  auto slots = make(place);
+  for (int m = 0; m < 3; ++m) {
+    if (n[m] > 0) groups.push_back({offset, offset + n[m], m});
+    offset += n[m];
+  }
+  return slots;
+}
+
+void put_slots(double* ch, const VecSlots& s, const Vec3& q) {
+  ch[s.r] = q.x();
+  ch[s.t] = q.y();
+  ch[s.z] = q.z();
+}
+void put_slots(double* ch, const TenSlots& s, const Mat3& m) {
+  ch[s.mean] = 0.5 * (m(0, 0) + m(1, 1));
+  ch[s.diff] = 0.5 * (m(0, 0) - m(1, 1));
+  ch[s.skew] = 0.5 * (m(0, 1) - m(1, 0));
+  ch[s.sym] = 0.5 * (m(0, 1) + m(1, 0));
+  ch[s.zz] = m(2, 2);
+  ch[s.rz] = m(0, 2);
+  ch[s.tz] = m(1, 2);
+  ch[s.zr] = m(2, 0);
+  ch[s.zt] = m(2, 1);
+}
+Vec3 get_slots(const double* ch, const VecSlots& s) { return {ch[s.r], ch[s.t], ch[s.z]}; }
+Mat3 get_slots(const double* ch, const TenSlots& s) {
+  Mat3 m;
+  m << ch[s.mean] + ch[s.diff], ch[s.skew] + ch[s.sym], ch[s.rz],  //
+      ch[s.sym] - ch[s.skew], ch[s.mean] - ch[s.diff], ch[s.tz],   //
+      ch[s.zr], ch[s.zt], ch[s.zz];
+  return m;
+}
+
+// The lattice: r_k = (k - kGhost) delta (the ghosts at r < 0 take the weights a point near the
+// axis spreads there; a ring sees a point at -r_p as one at r_p and azimuth + pi, so its H_1 is
+// that at r_p negated), z_l = z_min + l delta, so that the grid's z_j = z_min + j h is l = j
+// per_cell. delta = h / per_cell is at most support / kLatticePerSupport.
+constexpr int kGhost = 2;
+constexpr double kLatticePerSupport = 64;
+
+struct RingGeometry {
+  double support = 0, delta = 0;
+  int per_cell = 1, nr = 0, nk = 0;  // nk: r nodes up to r_max + support and the stencil
+  double r_max = 0, z_min = 0, z_max = 0;
+  RingGeometry(const SpatialKernel& g, const FieldGrid& grid, std::size_t nr_points) {
+    support = g.support();
+    per_cell =
+        std::max(1, static_cast<int>(std::ceil(grid.spacing * kLatticePerSupport / support)));
+    delta = grid.spacing / per_cell;
+    nr = static_cast<int>(nr_points);
+    r_max = (nr - 1) * grid.spacing;
+    z_min = grid.z_min;
+    z_max = grid.z_max;
+    nk = static_cast<int>((r_max + support) / delta) + kGhost + 4;
+  }
+  double r_node(int k) const { return (k - kGhost) * delta; }
+  // Whether a point can reach a grid point (its ring kernels vanish beyond the support).
+  bool reaches(double r, double z) const {
+    return r < r_max + support && z > z_min - support && z < z_max + support;
+  }
+};
+
+// H_0, H_1, H_2 of grid ring i and lattice column k at z offsets l delta, l = 0..lmax(i, k).
+struct RingTable {
+  std::vector<int> lmax;           // per (i * nk + k); -1: out of reach
+  std::vector<std::size_t> start;  // per (i * nk + k): into h
+  std::vector<double> h;           // 3 per offset
+};
+
+RingTable ring_table(const SpatialKernel& g, const RingGeometry& geo, const std::vector<double>& r,
+                     const std::function<bool()>& cancelled) {
+  RingTable t;
+  const std::size_t pairs = static_cast<std::size_t>(geo.nr) * geo.nk;
+  t.lmax.assign(pairs, -1);
+  t.start.assign(pairs, 0);
+  std::size_t total = 0;
+  const double R = geo.support;
+  for (std::size_t p = 0; p < pairs; ++p) {
+    const int i = static_cast<int>(p / geo.nk), k = static_cast<int>(p % geo.nk);
+    const double dr = r[i] - std::abs(geo.r_node(k));
+    if (!(std::abs(dr) < R)) continue;
+    t.lmax[p] = static_cast<int>(std::sqrt(R * R - dr * dr) / geo.delta);
+    t.start[p] = total;
+    total += 3 * static_cast<std::size_t>(t.lmax[p] + 1);
+  }
+  t.h.assign(total, 0);
+  const auto n = static_cast<std::int64_t>(pairs);
+#pragma omp parallel for schedule(dynamic, 8)
+  for (std::int64_t p = 0; p < n; ++p) {
+    if (t.lmax[p] < 0 || cancelled()) continue;
+    const int i = static_cast<int>(p / geo.nk), k = static_cast<int>(p % geo.nk);
+    const double rk = geo.r_node(k), ra = std::abs(rk);
+    const double dr = r[i] - ra, b = 4 * r[i] * ra;
+    double* h = &t.h[t.start[p]];
+    for (int l = 0; l <= t.lmax[p]; ++l) {
+      const double dz = l * geo.delta;
+      const std::array<double, 3> hm = g.ring_harmonics(dr * dr + dz * dz, b);
+      h[3 * l] = hm[0];
+      h[3 * l + 1] = rk < 0 ? -hm[1] : hm[1];
+      h[3 * l + 2] = hm[2];
+    }
+  }
+  return t;
+}
+
+// Cubic Lagrange weights of the nodes floor(u) - 1 .. floor(u) + 2 at u (lattice units).
+std::array<double, 4> lagrange4(double t) {
+  return {-t * (t - 1) * (t - 2) / 6, (t + 1) * (t - 1) * (t - 2) / 2, -(t + 1) * t * (t - 2) / 2,
+          (t + 1) * t * (t - 1) / 6};
+}
+
+// One lattice: channels per node, its z rows [row_lo, row_lo + rows) (the points' extent).
+class RingLattice {
+ public:
+  RingLattice(const RingGeometry& geo, int channels, std::vector<ChannelGroup> groups, double z_lo,
+              double z_hi)
+      : geo_(geo), channels_(channels), groups_(std::move(groups)) {
+    row_lo_ = static_cast<int>(std::floor((z_lo - geo.z_min) / geo.delta)) - 2;
+    rows_ = static_cast<int>(std::floor((z_hi - geo.z_min) / geo.delta)) + 3 - row_lo_ + 1;
+    q_.assign(static_cast<std::size_t>(geo.nk) * rows_ * channels_, 0);
+    used_.assign(geo.nk, 0);
+  }
+  int channels() const { return channels_; }
+
+  // Spreads points 0..n-1: at(id) their Cartesian position, fill(id, c, s, ch) their channels
+  // (zeroed before; in the basis at their azimuth, cos c and sin s). Parallel over blocks of
+  // columns, each node's sum in the order of the points whatever the thread count.
+  template <class At, class Fill>
+  void spread(std::size_t n, At at, Fill fill, const std::function<bool()>& cancelled) {
+    struct Where {
+      double r, z, c, s;
+    };
+    std::vector<Where> where(n);
+    std::vector<std::uint32_t> count(static_cast<std::size_t>(geo_.nk) + 1, 0);
+    std::vector<int> col(n, -1);
+    for (std::size_t id = 0; id < n; ++id) {
+      const Vec3 x = at(id);
+      const double r = std::hypot(x.x(), x.y());
+      if (!geo_.reaches(r, x.z())) continue;
+      where[id] = {r, x.z(), r > 0 ? x.x() / r : 1.0, r > 0 ? x.y() / r : 0.0};
+      col[id] = static_cast<int>(r / geo_.delta) + kGhost;  // the stencil: col - 1 .. col + 2
+      ++count[col[id] + 1];
+    }
+    for (std::size_t k = 1; k < count.size(); ++k) count[k] += count[k - 1];
+    std::vector<std::uint32_t> sorted(count.back());
+    {
+      std::vector<std::uint32_t> fill_at(count.begin(), count.end() - 1);
+      for (std::size_t id = 0; id < n; ++id)
+        if (col[id] >= 0) sorted[fill_at[col[id]]++] = static_cast<std::uint32_t>(id);
+    }
+    constexpr int kBlock = 8;
+    const int blocks = (geo_.nk + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int blk = 0; blk < blocks; ++blk) {
+      if (cancelled()) continue;
+      const int kb = blk * kBlock, ke = std::min(geo_.nk, kb + kBlock);
+      std::array<double, kMaxChannels> ch;
+      for (int key = std::max(0, kb - 2); key <= std::min(geo_.nk - 1, ke); ++key) {
+        for (std::uint32_t a = count[key]; a < count[key + 1]; ++a) {
+          const std::uint32_t id = sorted[a];
+          const Where& w = where[id];
+          std::fill(ch.begin(), ch.begin() + channels_, 0.0);
+          fill(id, w.c, w.s, ch.data());
+          const double ur = w.r / geo_.delta + kGhost, uz = (w.z - geo_.z_min) / geo_.delta;
+          const double fz = std::floor(uz);
+          const std::array<double, 4> wr = lagrange4(ur - key), wz = lagrange4(uz - fz);
+          const int row = static_cast<int>(fz) - 1 - row_lo_;
+          for (int da = 0; da < 4; ++da) {
+            const int k = key - 1 + da;
+            if (k < kb || k >= ke) continue;
+            used_[k] = 1;
+            double* qk = &q_[(static_cast<std::size_t>(k) * rows_ + row) * channels_];
+            for (int db = 0; db < 4; ++db) {
+              const double wt = wr[da] * wz[db];
+              double* qr = qk + static_cast<std::size_t>(db) * channels_;
+              for (int c = 0; c < channels_; ++c) qr[c] += wt * ch[c];
+            }
+          }
+        }
+      }
+    }
+  }
+
+  // The grid point (i, j)'s channel sums: sum over the lattice of H_m(r_i, r_k, z_j - z_l) Q_kl,
+  // into out[0 .. channels).
+  void gather(const RingTable& t, int i, int j, double* out) const {
+    std::fill(out, out + channels_, 0.0);
+    const int l0 = j * geo_.per_cell - row_lo_;
+    for (int k = 0; k < geo_.nk; ++k) {
+      const std::size_t p = static_cast<std::size_t>(i) * geo_.nk + k;
+      const int lm = t.lmax[p];
+      if (lm < 0 || !used_[k]) continue;
+      if (l0 + lm < 0 || l0 - lm >= rows_) continue;
+      const double* qk = &q_[static_cast<std::size_t>(k) * rows_ * channels_];
+      const double* hk = &t.h[t.start[p]];
+      const int d_end = std::min(lm, std::max(l0, rows_ - 1 - l0));
+      for (int d = 0; d <= d_end; ++d) {
+        const int a = l0 - d, b = l0 + d;
+        const double* qa =
+            a >= 0 && a < rows_ ? qk + static_cast<std::size_t>(a) * channels_ : zeros_.data();
+        const double* qb = d > 0 && b >= 0 && b < rows_
+                               ? qk + static_cast<std::size_t>(b) * channels_
+                               : zeros_.data();
+        for (const ChannelGroup& gr : groups_) {
+          const double hv = hk[3 * d + gr.harmonic];
+          for (int c = gr.begin; c < gr.end; ++c) out[c] += hv * (qa[c] + qb[c]);
+        }
+      }
+    }
+  }
+
+  static constexpr int kMaxChannels = 48;
+
+ private:
+  const RingGeometry& geo_;
+  int channels_;
+  std::vector<ChannelGroup> groups_;
+  int row_lo_ = 0, rows_ = 0;
+  std::vector<double> q_;  // (k * rows + row) * channels + c
+  std::vector<char> used_;
+  std::array<double, kMaxChannels> zeros_{};
+};
+
+const Vec3& torque_of(const PairItem& c) { return c.mdiff; }
+const Vec3& torque_of(const WallItem& c) { return c.m; }
+
+// The particles' channels (eq. 9-11, 16 kinetic, 17 gathered at the centres).
+struct ParticleSlots {
+  int rho = -1, lambda = -1;
+  VecSlots p, l, spin;
+  TenSlots k2, j;
+};
+// The contacts' channels (eq. 15, 16 contact part, 18, 19).
+struct BranchSlots {
+  TenSlots t, m;
+};
+
+// Gauss-Legendre points on [0, 1] along a branch or ray: one per kBranchStep of the support
+// (at least 2): on the paper's bed 4 a branch, 2 a wall ray; against 256 probes the contact
+// stress is within 1.1e-4 of its scale with these, 7.9e-4 with half as many
+// (test_fields.cpp, FieldRing).
+constexpr double kBranchStep = 1.0 / 16;
+struct SegmentRule {
+  std::vector<std::vector<double>> t, w;  // by point count
+  SegmentRule() {
+    t.resize(17);
+    w.resize(17);
+    for (int n = 1; n <= 16; ++n) {
+      for (int k = 0; k < n; ++k) {  // Newton on P_n, as kernels.cpp
+        double z = std::cos(std::numbers::pi * (k + 0.75) / (n + 0.5)), dp = 1;
+        for (int it = 0; it < 100; ++it) {
+          double p0 = 1, p1 = z;
+          for (int m = 2; m <= n; ++m) {
+            const double p2 = ((2.0 * m - 1) * z * p1 - (m - 1.0) * p0) / m;
+            p0 = p1;
+            p1 = p2;
+          }
+          dp = n * (z * p1 - p0) / (z * z - 1);
+          const double dz = p1 / dp;
+          z -= dz;
+          if (std::abs(dz) < 1e-16) break;
+        }
+        t[n].push_back(0.5 * (1 + z));
+        w[n].push_back(1.0 / ((1 - z * z) * dp * dp));  // half the weight on [-1, 1]
+      }
+    }
+  }
+  int points(double length, double support) const {
+    return std::clamp(static_cast<int>(std::ceil(length / (kBranchStep * support))), 2, 16);
+  }
+};
+
+void compute_ring_frame(const Engine& engine, const AveragingSettings& s, FieldFrame& f,
+                        const std::function<bool()>& cancelled) {
+  const SpatialKernel& g = engine.kernel();
+  const Needs& need = engine.needs();
+  const RingGeometry geo(g, s.grid, f.nr);
+  const RingTable table = ring_table(g, geo, f.r, cancelled);
+  if (cancelled()) throw FrameCancelled();
+  const std::size_t points = f.nr * f.nz;
+  const std::vector<Sample>& samples = engine.samples();
+
+  // The z extent of what reaches the grid, for the lattices' rows.
+  double z_lo = geo.z_max + geo.support, z_hi = geo.z_min - geo.support;
+  auto extend = [&](const Vec3& x) {  // any end: a segment's inner points may reach
+    const double z = std::clamp(x.z(), geo.z_min - geo.support, geo.z_max + geo.support);
+    z_lo = std::min(z_lo, z);
+    z_hi = std::max(z_hi, z);
+  };
+  for (const Sample& sm : samples) {
+    for (std::size_t k = 0; k < sm.px.size(); ++k) extend(Vec3(sm.px[k], sm.py[k], sm.pz[k]));
+    for (const PairItem& c : sm.pairs) {
+      extend(c.xi);
+      extend(c.xi + c.d);
+    }
+    for (const WallItem& c : sm.walls) {
+      extend(c.xi);
+      extend(c.xi + c.d);
+    }
+  }
+
+  Sums zero;
+  zero.clear();
+  std::vector<Sums> sums(points, zero);
+
+  // Particles.
+  {
+    std::vector<ChannelGroup> groups;
+    int n = 0;
+    const ParticleSlots ps = place_channels(n, groups, [&](SlotCounter& c) {
+      ParticleSlots a;
+      a.rho = c.scalar();
+      if (need.momentum) a.p = c.vec();
+      if (need.kinetic) a.k2 = c.ten();
+      if (need.rotation) {
+        a.lambda = c.scalar();
+        a.l = c.vec();
+      }
+      if (need.couple_kinetic) a.j = c.ten();
+      if (need.spin) a.spin = c.vec();
+      return a;
+    });
+    RingLattice lattice(geo, n, groups, z_lo, z_hi);
+    for (const Sample& sm : samples) {
+      const double ws = sm.weight;
+      lattice.spread(
+          sm.px.size(), [&](std::size_t k) { return Vec3(sm.px[k], sm.py[k], sm.pz[k]); },
+          [&](std::size_t k, double c, double sn, double* ch) {
+            const double m = ws * sm.mass[k];
+            ch[ps.rho] = m;  // eq. 9
+            Vec3 v = Vec3::Zero(), w = Vec3::Zero();
+            if (need.momentum) {
+              v = cyl(sm.v[k], c, sn);
+              put_slots(ch, ps.p, m * v);  // eq. 10
+              if (need.kinetic) put_slots(ch, ps.k2, m * v * v.transpose());
+            }
+            if (need.rotation) {
+              const double in = ws * sm.inertia[k];
+              w = cyl(sm.w[k], c, sn);
+              ch[ps.lambda] = in;  // eq. 11
+              put_slots(ch, ps.l, in * w);
+              if (need.couple_kinetic) put_slots(ch, ps.j, in * v * w.transpose());  // eq. 16
+            }
+            if (need.spin) put_slots(ch, ps.spin, ws * cyl(sm.spin[k], c, sn));  // eq. 17
+          },
+          cancelled);
+      if (cancelled()) throw FrameCancelled();
+    }
+    const auto np = static_cast<std::int64_t>(points);
+#pragma omp parallel for schedule(dynamic, 4)
+    for (std::int64_t p = 0; p < np; ++p) {
+      if (cancelled()) continue;
+      std::array<double, RingLattice::kMaxChannels> ch;
+      lattice.gather(table, static_cast<int>(p % f.nr), static_cast<int>(p / f.nr), ch.data());
+      Sums& out = sums[p];
+      out.rho = ch[ps.rho];
+      if (need.momentum) out.p = get_slots(ch.data(), ps.p);
+      if (need.kinetic) out.k2 = get_slots(ch.data(), ps.k2);
+      if (need.rotation) {
+        out.lambda = ch[ps.lambda];
+        out.l = get_slots(ch.data(), ps.l);
+      }
+      if (need.couple_kinetic) out.j = get_slots(ch.data(), ps.j);
+      if (need.spin) out.spin = get_slots(ch.data(), ps.spin);
+    }
+    if (cancelled()) throw FrameCancelled();
+  }
+
+  // Branches (eq. 15, 16) and wall rays (eq. 18, 19), by Gauss-Legendre points along each.
+  if (need.contact_stress || need.contact_couple) {
+    std::vector<ChannelGroup> groups;
+    int n = 0;
+    auto make = [&](SlotCounter& c) {
+      BranchSlots a;
+      if (need.contact_stress) a.t = c.ten();
+      if (need.contact_couple) a.m = c.ten();
+      return a;
+    };
+    const BranchSlots pair_slots = place_channels(n, groups, make);
+    const BranchSlots wall_slots = place_channels(n, groups, make);
+    RingLattice lattice(geo, n, groups, z_lo, z_hi);
+    const SegmentRule rule;
+    // The segments of one kind: `nq` points each, segment k at x_k + t d_k.
+    auto spread_segments = [&](const auto& items, const BranchSlots& slots, double ws,
+                               double couple_factor) {
+      int nq = 2;
+      for (const auto& c : items) nq = std::max(nq, rule.points(2 * c.reach, geo.support));
+      const std::vector<double>& qt = rule.t[nq];
+      const std::vector<double>& qw = rule.w[nq];
+      lattice.spread(
+          items.size() * nq,
+          [&](std::size_t id) {
+            const auto& c = items[id / nq];
+            return Vec3(c.xi + qt[id % nq] * c.d);
+          },
+          [&](std::size_t id, double cs, double sn, double* ch) {
+            const auto& c = items[id / nq];
+            const double w = ws * qw[id % nq];
+            const Vec3 d = cyl(c.d, cs, sn);
+            if (need.contact_stress) put_slots(ch, slots.t, w * d * cyl(c.f, cs, sn).transpose());
+            if (need.contact_couple)
+              put_slots(ch, slots.m,
+                        (couple_factor * w) * d * cyl(torque_of(c), cs, sn).transpose());
+          },
+          cancelled);
+      if (cancelled()) throw FrameCancelled();
+    };
+    for (const Sample& sm : samples) {
+      spread_segments(sm.pairs, pair_slots, sm.weight, 0.5);  // 1/2 d (x) (m_ij - m_ji)
+      spread_segments(sm.walls, wall_slots, sm.weight, 1.0);  // d^b (x) m^b
+    }
+    const auto np = static_cast<std::int64_t>(points);
+#pragma omp parallel for schedule(dynamic, 4)
+    for (std::int64_t p = 0; p < np; ++p) {
+      if (cancelled()) continue;
+      std::array<double, RingLattice::kMaxChannels> ch;
+      lattice.gather(table, static_cast<int>(p % f.nr), static_cast<int>(p / f.nr), ch.data());
+      Sums& out = sums[p];
+      if (need.contact_stress) {
+        out.tc = get_slots(ch.data(), pair_slots.t);
+        out.tw = get_slots(ch.data(), wall_slots.t);
+      }
+      if (need.contact_couple) {
+        out.mc = get_slots(ch.data(), pair_slots.m);
+        out.mw = get_slots(ch.data(), wall_slots.m);
+      }
+    }
+    if (cancelled()) throw FrameCancelled();
+  }
+
+  for (std::size_t p = 0; p < points; ++p) accumulate(f, s.fields, p, finish(sums[p]), 1, 0, 1);
+}
+
 }  // namespace
 
 FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const AveragingSettings& s,
                          double density, double time, double discharge_time,
                          const std::atomic<bool>* cancel) {
   const auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
-  if (!s.symmetric_two_point && s.azimuthal_samples < 1)
-    throw std::invalid_argument("compute_frame: azimuthal_samples must be at least 1");
+  if (!s.symmetric_two_point && s.azimuthal_samples < 0)
+    throw std::invalid_argument("compute_frame: azimuthal_samples must be at least 0");
   FieldFrame f;
   f.time = time;
   f.discharge_time = discharge_time;
@@ -538,6 +1055,11 @@ FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const Avera
   const FieldSelection& sel = s.fields;
   allocate(f, sel, f.nr * f.nz);
   const Engine engine(samples, s, density);
+  if (!s.symmetric_two_point && s.azimuthal_samples == 0) {
+    compute_ring_frame(engine, s, f, cancelled);
+    totals(f, sel);
+    return f;
+  }
 
   // The azimuths theta_k and their bases; the paper's two points are exactly 0 and pi.
   const int na = s.symmetric_two_point ? 2 : s.azimuthal_samples;

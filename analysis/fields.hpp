@@ -55,8 +55,10 @@ struct WeightedSample {
 // r^3, I = 2/5 m r^2. Only the fields of s.fields are computed (and their arrays filled; the
 // others stay empty); without a contact field the contacts are never read.
 //
-// At each grid point (r, z) the fields are evaluated at the probes x_k = (r cos th_k,
-// r sin th_k, z), th_k = 2 pi k / azimuthal_samples (th in {0, pi} for symmetric_two_point),
+// How the fields at a grid point (r, z) are averaged around the axis (s.azimuthal_samples):
+//
+// N >= 1 probes (and symmetric_two_point): the fields are evaluated at the probes x_k =
+// (r cos th_k, r sin th_k, z), th_k = 2 pi k / N (th in {0, pi} for symmetric_two_point),
 // each Cartesian value is turned into the basis at th_k (eq. 20-22), and the results are
 // averaged over k. u = P / rho and omega = (sum h I w) / lambda (0 where rho or lambda is 0),
 // and the kinetic parts use v' = v_i - u(x_k), per probe. Stress parts: kinetic
@@ -65,21 +67,44 @@ struct WeightedSample {
 // for the couple stress: kinetic -sum h I v' (x) w, contact 1/2 sum g_ij d_ij (x) (m_ij - m_ji),
 // wall sum g^b d^b (x) m^b). Spin supply 1/2 sum (m_ij + m_ji)(h_i + h_j).
 //
+// 0 (the default): the continuous average over theta, the limit the probes converge to as N
+// grows, computed exactly in theta through the kernel's ring harmonics H_0, H_1, H_2
+// (SpatialKernel::ring_harmonics; fields.cpp says how): the sums of eq. 9-19 (rho, P, lambda,
+// sum h I w, sum h m v v, sum h I v w, the contact, wall and spin sums) are averaged over the
+// ring in the basis at each theta, and the fields follow from the averaged sums: u = <P> /
+// <rho>, omega = <sum h I w> / <lambda>, kinetic stress -(<sum h m v v> - <P> u), kinetic couple
+// stress -(<sum h I v w> - u <sum h I w>) (the fluctuations about the ring's mean motion, where
+// the probes take P / rho at each probe: the two differ at second order in the fluctuations
+// along the ring). The contact and wall parts are linear, the same quantity as the probes'
+// limit. Branches and wall rays are integrated by Gauss-Legendre points (one per support / 16 of
+// their length, at least 2) instead of line_integral; the points are spread onto a lattice in
+// (r, z) of spacing at most support / 64 by cubic weights. Against 256 probes, on a bed moving
+// as a hopper does: every field closer than 16 probes and within 1e-3 of its scale (the density
+// within 1e-5, the contact stress 1.1e-4, the totals 1.2e-4), the kinetic parts 3e-3 and 4e-2
+// of theirs (the different reference motion; 16 probes 2e-2 and 0.14); test_fields.cpp
+// (FieldRing) and the paper's bed in tests/physics.
+// Cost: the points of each sample once, plus the grid points times the lattice nodes within
+// reach, whatever N; about 1/40 of 16 probes on the paper's bed
+// (bench/results/averaging-fast-*.md).
+//
 // On the axis (r = 0) the probes coincide and the value is, by the same rule, the average over
-// th_k of the basis at th_k applied to the one Cartesian value: with azimuthal_samples >= 3,
-// u_r = u_theta = 0, T_rr = T_thth = (T_xx + T_yy) / 2, T_rth = -T_thr = (T_xy - T_yx) / 2,
-// T_rz = T_zr = T_thz = T_zth = 0, u_z and T_zz unchanged; with two samples (and the
-// symmetric two points) T_rr = T_xx, T_thth = T_yy, T_rth = T_xy, T_thr = T_yx and the
-// r-z, theta-z couplings and u_r, u_theta are 0; with one sample, the basis at th = 0 (x, y, z).
+// th_k of the basis at th_k applied to the one Cartesian value: with azimuthal_samples >= 3
+// (and 0, the continuous average, exactly), u_r = u_theta = 0, T_rr = T_thth = (T_xx + T_yy) / 2,
+// T_rth = -T_thr = (T_xy - T_yx) / 2, T_rz = T_zr = T_thz = T_zth = 0, u_z and T_zz unchanged;
+// with two samples (and the symmetric two points) T_rr = T_xx, T_thth = T_yy, T_rth = T_xy,
+// T_thr = T_yx and the r-z, theta-z couplings and u_r, u_theta are 0; with one sample, the basis
+// at th = 0 (x, y, z).
 //
-// Cost: the particles and contact branches (by midpoint) of each sample sit in cell grids, so
-// each probe visits only what lies near its support; probe points run in parallel (OpenMP),
-// each written by one iteration, so the result does not depend on the thread count.
+// Cost of the probes: the particles and contact branches (by midpoint) of each sample sit in
+// cell grids, so each probe visits only what lies near its support; probe points run in
+// parallel (OpenMP), each written by one iteration. The continuous average spreads in parallel
+// over blocks of lattice columns (each node summed in the order of the points) and gathers each
+// grid point in one iteration. Either way the result does not depend on the thread count.
 //
-// Cancel: when `cancel` is given and becomes true, the grid points not yet begun are skipped and
-// the probe loop of each one under way ends at its next azimuth; compute_frame then throws
-// FrameCancelled (a stop or a delete of the run: the frame is not written, within one probe's
-// work of the flag).
+// Cancel: when `cancel` is given and becomes true, the work not yet begun is skipped (grid
+// points, azimuths, table rows, lattice blocks) and compute_frame throws FrameCancelled (a stop
+// or a delete of the run: the frame is not written, within one probe's or one block's work of
+// the flag).
 FieldFrame compute_frame(const std::vector<WeightedSample>& samples, const AveragingSettings& s,
                          double density, double time, double discharge_time,
                          const std::atomic<bool>* cancel = nullptr);

@@ -525,6 +525,55 @@ double SpatialKernel::line_integral(const Vec3& a, const Vec3& b) const {
   return scale_ * integral / l;
 }
 
+std::array<double, 3> SpatialKernel::ring_harmonics(double w, double b) const {
+  std::array<double, 3> h{0, 0, 0};
+  const double v0 = w * inv_support2_;
+  const double v_end = kind_ == KernelKind::SB ? shape_->v_cut : 1.0;
+  if (!(v0 < v_end)) return h;
+  if (!(b > 0)) {
+    h[0] = at_squared(w);
+    return h;
+  }
+  // In units of the support: v(alpha) = v0 + vb sin^2(alpha / 2) rises from v0 at alpha = 0
+  // to v0 + vb at pi; the integrand vanishes from v_end on.
+  const double vb = b * inv_support2_;
+  const double v1 = std::min(v0 + vb, v_end);
+  auto alpha_at = [&](double v) {  // v(alpha) = v, for v in [v0, v0 + vb]
+    return 2 * std::asin(std::sqrt(std::clamp((v - v0) / vb, 0.0, 1.0)));
+  };
+  std::array<double, 64> cut;
+  int n = 0;
+  cut[n++] = 0;
+  for (int k = 1; k < 16; ++k)
+    if (k / 16.0 > v0 && k / 16.0 < v1) cut[n++] = alpha_at(k / 16.0);
+  for (int k = 5; k < 40 && n < 62; ++k) {
+    const double v = 1 - std::ldexp(1.0, -k);
+    if (v > v0 && v < v1) cut[n++] = alpha_at(v);
+  }
+  cut[n++] = v0 + vb > v_end ? alpha_at(v_end) : kPi;
+  const GaussLegendre& q = rules().rule[8];
+  for (int i = 0; i + 1 < n; ++i) {
+    const double len = cut[i + 1] - cut[i];
+    if (!(len > 0)) continue;
+    const int pieces = static_cast<int>(std::ceil(len / (kPi / 8)));
+    const double step = len / pieces;
+    for (int p = 0; p < pieces; ++p) {
+      const double mid = cut[i] + (p + 0.5) * step;
+      for (int k = 0; k < 8; ++k) {
+        const double a = mid + 0.5 * step * q.x[k];
+        const double s = std::sin(0.5 * a);
+        const double gw = q.w[k] * 0.5 * step * at_squared(w + b * s * s);
+        const double c = 1 - 2 * s * s;  // cos alpha
+        h[0] += gw;
+        h[1] += gw * c;
+        h[2] += gw * (2 * c * c - 1);
+      }
+    }
+  }
+  for (double& x : h) x /= kPi;  // (1 / 2 pi) int_0^2pi = (1 / pi) int_0^pi for an even integrand
+  return h;
+}
+
 TemporalKernel::TemporalKernel(KernelKind kind, double width) : kind_(kind), width_(width) {
   if (!(width >= 0) || !std::isfinite(width))
     throw std::invalid_argument("temporal kernel width must be non-negative and finite");

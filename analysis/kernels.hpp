@@ -3,6 +3,7 @@
 // Heaviside), so results can be compared with MercuryCG on the same data.
 #pragma once
 
+#include <array>
 #include <string>
 
 #include "scene/averaging.hpp"
@@ -44,6 +45,16 @@ class SpatialKernel {
   // share of the largest piece or left out (about 9 kernel evaluations per segment on the
   // paper's bed). Zero length: g(|a|).
   double line_integral(const Vec3& a, const Vec3& b) const;
+  // The kernel's azimuthal harmonics on a ring (the continuous azimuthal average of
+  // analysis/fields.hpp): for a point at radius r_p and a ring of radius r whose squared
+  // distances to the point are s^2(alpha) = w + b sin^2(alpha / 2) (alpha the azimuth from the
+  // point's, w = (r - r_p)^2 + (z - z_p)^2 the closest, b = 4 r r_p >= 0),
+  // H_m = (1 / 2 pi) int_0^2pi g(s(alpha)) cos(m alpha) d alpha for m = 0, 1, 2. Composite
+  // 8-point Gauss-Legendre in alpha on pieces cut where s^2 / support^2 crosses k / 16 and
+  // 1 - 2^-k (the edge, where S_B and Lucy steepen), none longer than pi / 8, ending at the
+  // support (S_B: at its cut, as line_integral): within 1e-9 g(0) of the integral
+  // (test_kernels.cpp). b = 0: H_0 = g(sqrt w), H_1 = H_2 = 0.
+  std::array<double, 3> ring_harmonics(double w, double b) const;
 
  private:
   KernelKind kind_;

@@ -1,7 +1,5 @@
 #include "app/bench.hpp"
 
-#include "sim/contact/hooke_normal.hpp"
-
 #include <omp.h>
 
 #include <algorithm>
@@ -11,11 +9,12 @@
 
 #include "analysis/averager.hpp"
 #include "analysis/fields.hpp"
-#include "run/run.hpp"
-#include "run/replay.hpp"
 #include "io/snapshot_h5.hpp"
-#include "sim/simulation.hpp"
+#include "run/replay.hpp"
+#include "run/run.hpp"
 #include "run/stage_runner.hpp"
+#include "sim/contact/hooke_normal.hpp"
+#include "sim/simulation.hpp"
 
 namespace hopper {
 
@@ -89,8 +88,8 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     t.runs.push_back(s);
     t.particles = sim.particles().size();
-    t.rebuilds_per_step = static_cast<double>(sim.neighbor_list().builds - builds0) /
-                          static_cast<double>(steps);
+    t.rebuilds_per_step =
+        static_cast<double>(sim.neighbor_list().builds - builds0) / static_cast<double>(steps);
     t.contacts_per_particle = static_cast<double>(sim.contact_count()) /
                               static_cast<double>(std::max<std::size_t>(1, t.particles));
     t.state_hash = sim.state_hash();
@@ -106,7 +105,7 @@ Timing time_variant(const Scene& scene, int threads, long long steps, int repeat
 // of the scene's frames over the simulation time of its discharge at the measured throughput
 // (the real ratio of a run is status.json's averaging.busy_per_wall).
 nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int threads,
-                              double particle_steps_per_s, bool quiet) {
+                              double particle_steps_per_s, double step_s, bool quiet) {
   AveragingSettings settings = loaded.scene.averaging;
   // The scene's frames: its times, and with averaging.every those over the longest discharge
   // its stages allow.
@@ -135,12 +134,26 @@ nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int 
   const double density_s = time_frame(density_only, "density only");
   const double scene_s = time_frame(settings.fields, "the scene's fields");
   const double all_s = time_frame(FieldSelection{}, "all fields");
+  // Each field alone (the density comes with every one; stress and couple stress with their
+  // parts).
+  nlohmann::json by_field = nlohmann::json::object();
+  for (const char* name :
+       {"velocity", "angular_velocity", "stress", "couple_stress", "spin_supply"}) {
+    FieldSelection one = density_only;
+    const std::string n = name;
+    one.velocity = n == "velocity";
+    one.angular_velocity = n == "angular_velocity";
+    one.stress = n == "stress";
+    one.couple_stress = n == "couple_stress";
+    one.spin_supply = n == "spin_supply";
+    by_field[n] = time_frame(one, name);
+  }
+  by_field["density"] = density_s;
   omp_set_num_threads(before);
   // Simulation wall time of the discharge up to the last frame's window end, at this rate.
-  const double last =
-      times.empty() ? 0.0 : times.back() + plan.half_count() * plan.interval();
-  const double sim_s = last / base.time_step * static_cast<double>(sim.particles().size()) /
-                       particle_steps_per_s;
+  const double last = times.empty() ? 0.0 : times.back() + plan.half_count() * plan.interval();
+  const double sim_s =
+      last / base.time_step * static_cast<double>(sim.particles().size()) / particle_steps_per_s;
   return {{"kernel", kernel_name(settings.kernel)},
           {"spatial_width", settings.spatial_width},
           {"temporal_width", settings.temporal_width},
@@ -154,6 +167,11 @@ nlohmann::json time_averaging(const LoadedScene& loaded, const Scene& base, int 
           {"frame_s_density_only", density_s},
           {"frame_s_scene_fields", scene_s},
           {"frame_s_all_fields", all_s},
+          {"frame_s_by_field", by_field},
+          // An all-fields frame in simulation steps of the same packing on the same threads
+          // (the step timed above, in this run).
+          {"seconds_per_step", step_s},
+          {"frame_steps_all_fields", step_s > 0 ? all_s / step_s : 0.0},
           {"density_over_all", density_s / all_s},
           {"frames", times.size()},
           {"simulation_s_to_last_frame", sim_s},
@@ -257,7 +275,9 @@ nlohmann::json run_bench(const LoadedScene& loaded, const BenchOptions& opt) {
     }
     out["effects"] = table;
   }
-  if (opt.averaging) out["averaging"] = time_averaging(loaded, base, threads, rate(full), opt.quiet);
+  if (opt.averaging)
+    out["averaging"] = time_averaging(loaded, base, threads, rate(full),
+                                      full.median_s / static_cast<double>(opt.steps), opt.quiet);
   return out;
 }
 

@@ -819,7 +819,7 @@ AveragingSettings read_averaging(Reader r, const std::optional<HopperDef>& hoppe
     g.spacing = grid.number("spacing", g.spacing, kPositive);
   }
   a.azimuthal_samples = static_cast<int>(
-      r.integer("azimuthal_samples", a.azimuthal_samples, 1, kMaxAzimuthalSamples));
+      r.integer("azimuthal_samples", a.azimuthal_samples, 0, kMaxAzimuthalSamples));
   a.times = sorted_times(r.numbers("times", kNonNegative));
   if (const std::optional<double> every = r.maybe_number("every", kPositive)) {
     // A frame per step or closer is the same sample again (and a frame costs far more than a

@@ -8,6 +8,7 @@
 #include <numbers>
 #include <optional>
 #include <sstream>
+#include <utility>
 
 #include "analysis/averager.hpp"
 #include "analysis/discharge.hpp"
@@ -175,6 +176,18 @@ struct Model {
   double grid_points = 0, azimuths = 0, samples_per_frame = 0;
   double grid_points_probes = 0;  // probes of one frame: the azimuths of each point off the axis
   bool light = false;  // no contact field
+  bool ring = false;   // the continuous azimuthal average (ring kernels)
+  double ring_nodes = 1;  // (support / lattice spacing)^2 / 4096
+  // Grid points within the kernel's reach of a bed of n particles (all of them without a hopper).
+  double ring_points(double n) const {
+    const FieldGrid& g = s.averaging.grid;
+    const double nr = axis_points(g.r_max, g.spacing), nz = axis_points(g.z_max - g.z_min, g.spacing);
+    if (!(R > 0)) return nr * nz;
+    const double r_in = std::min(nr, std::floor((R + support) / g.spacing) + 1);
+    const double z_lo = std::max(g.z_min, -support), z_hi = std::min(g.z_max, bed_top(n) + support);
+    const double z_in = z_hi >= z_lo ? std::min(nz, std::floor((z_hi - z_lo) / g.spacing) + 1) : 0;
+    return r_in * z_in;
+  }
 
   // The bed's top for n particles (0 without a hopper: unknown region).
   double bed_top(double n) const {
@@ -292,29 +305,39 @@ CostCase run_case(const Model& m, bool bound) {
     const double h = plan.half_count() * plan.interval();
     // Listed frames past the end with no sample are skipped (frames of every stop at the end).
     const double probes = m.samples_per_frame * m.grid_points_probes;
-    const auto frame_cost = [&](double T) {
-      return probes * m.reach(particles_at(std::min(T, c.discharge_time)));
+    // A frame's visits and probes (their meaning for the ring kernels: CostCase).
+    const auto frame_cost = [&](double T) -> std::pair<double, double> {
+      const double n = particles_at(std::min(T, c.discharge_time));
+      if (m.ring) return {m.samples_per_frame * n, m.ring_points(n) * m.ring_nodes};
+      return {probes * m.reach(n), probes};
+    };
+    const auto add = [&](double weight, double T) {
+      const auto [visits, frame_probes] = frame_cost(T);
+      c.averaging_visits += weight * visits;
+      c.averaging_probes += weight * frame_probes;
     };
     if (count <= 2000) {
       for (const double T : plan.frame_times()) {
         if (T - h > c.discharge_time + 1e-9) continue;
         c.frames += 1;
-        c.averaging_visits += frame_cost(T);
+        add(1, T);
       }
     } else {
       // Many frames (every): the reach at a few times, the frames in between alike.
       const int parts = 50;
-      for (int k = 0; k < parts; ++k) {
-        const double T = c.discharge_time * (k + 0.5) / parts;
-        c.averaging_visits += count / parts * frame_cost(T);
-      }
+      for (int k = 0; k < parts; ++k) add(count / parts, c.discharge_time * (k + 0.5) / parts);
       c.frames = count;
     }
-    c.averaging_probes = c.frames * probes;
   }
-  c.averaging_s = (c.averaging_visits / r.averaging_visits_per_s +
-                   c.averaging_probes / r.averaging_probes_per_s) *
-                  (m.light ? r.averaging_light : 1.0);
+  if (m.ring) {
+    c.averaging_s = (c.averaging_visits / r.ring_particles_per_s +
+                     c.averaging_probes / r.ring_points_per_s) *
+                    (m.light ? r.ring_light : 1.0);
+  } else {
+    c.averaging_s = (c.averaging_visits / r.averaging_visits_per_s +
+                     c.averaging_probes / r.averaging_probes_per_s) *
+                    (m.light ? r.averaging_light : 1.0);
+  }
 
   // Snapshots: every snapshot_interval of simulation time from 0, the last step, one at each
   // render time; their particles follow the drain.
@@ -564,6 +587,7 @@ CostEstimate estimate_cost(const Scene& s, const CostRates& rates) {
   }
   const AveragingSettings& av = s.averaging;
   m.light = !av.fields.needs_contacts();
+  m.ring = !av.symmetric_two_point && av.azimuthal_samples == 0;
   m.azimuths = av.symmetric_two_point ? 2 : av.azimuthal_samples;
   const double nr = axis_points(av.grid.r_max, av.grid.spacing);
   const double nz = axis_points(av.grid.z_max - av.grid.z_min, av.grid.spacing);
@@ -571,6 +595,9 @@ CostEstimate estimate_cost(const Scene& s, const CostRates& rates) {
   m.grid_points_probes = ((nr - 1) * m.azimuths + 1) * nz;
   if (av.wants_frames()) {
     m.support = SpatialKernel(av.kernel, av.spatial_width).support();
+    // analysis/fields.cpp: lattice spacing h / ceil(64 h / support).
+    const double per_cell = std::max(1.0, std::ceil(av.grid.spacing * 64 / m.support));
+    m.ring_nodes = std::pow(m.support * per_cell / av.grid.spacing, 2) / 4096;
     const SamplePlan plan(std::vector<double>{0.0}, av);
     m.samples_per_frame = av.temporal_width > 0 ? 2.0 * plan.half_count() + 1 : 1;
   }

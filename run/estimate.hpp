@@ -20,7 +20,9 @@
 //
 // The work: particle-steps (the particles simulated at each step, summed); averaging
 // (frames x samples per frame x grid points x azimuths x particles within the spatial kernel's
-// reach of a probe: the ball of the kernel's support cut by the bed, at the bed's number density);
+// reach of a probe: the ball of the kernel's support cut by the bed, at the bed's number density;
+// for the continuous average, azimuthal_samples 0, frames x samples x particles spread plus
+// frames x grid points within the bed's reach gathered);
 // rendering (images by pixels and particles in the central section, VTU files by particles and
 // contacts); output bytes per kind (snapshots, contacts, fields, images, VTUs, series, checkpoint);
 // peak memory. And stop_latency_s: the longest piece of work that does not look at the stop flag
@@ -45,6 +47,12 @@ struct CostRates {
   double averaging_visits_per_s = 0;     // particle visits of a probe, contact fields asked [1/s]
   double averaging_probes_per_s = 0;     // probes x samples, their fixed cost [1/s]
   double averaging_light = 0;            // the cost without contact fields, as a fraction
+  // The continuous azimuthal average (azimuthal_samples 0, ring kernels): particles of a sample
+  // spread (with their contacts when contact fields are asked), and grid points gathered (per
+  // 4096 lattice nodes of the kernel's reach, (support / lattice spacing)^2) [1/s].
+  double ring_particles_per_s = 0;
+  double ring_points_per_s = 0;
+  double ring_light = 0;                 // the cost without contact fields, as a fraction
   double image_seconds = 0;              // an image's fixed cost [s]
   double image_seconds_per_pixel = 0;    // [s]
   double image_seconds_per_particle = 0; // per particle of the central section drawn [s]
@@ -73,8 +81,11 @@ struct CostCase {
   double particles_end = 0;   // left at the end
 
   double frames = 0;            // fields frames
-  double averaging_probes = 0;  // frames x samples x probes, summed
-  double averaging_visits = 0;  // frames x samples x probes x particles in reach, summed
+  // Probes: frames x samples x probes, summed; visits: frames x samples x probes x particles
+  // in reach. For the continuous average: probes are frames x grid points within the bed's
+  // reach (x lattice nodes / 4096), visits frames x samples x particles.
+  double averaging_probes = 0;
+  double averaging_visits = 0;
   double snapshots = 0;         // stored in snapshots.h5 (regular and at render times)
   double images = 0, vtus = 0;
 

@@ -87,10 +87,13 @@ struct AveragingSettings {
   double temporal_width = 4;     // L_t [sqrt(d/g)]; 0 = one instant
   double sample_interval = 0.5;  // between the samples the time integral uses [sqrt(d/g)]
   FieldGrid grid;
-  // Probes around the axis at each (r, z), whose values are averaged [-]; at most
-  // kMaxAzimuthalSamples.
-  int azimuthal_samples = 16;
-  bool symmetric_two_point = false;  // the paper's average of the two points theta = 0, pi
+  // How the fields at each (r, z) are averaged around the axis [-]: 0 (the default) the
+  // continuous average over all azimuths, the limit of many probes, computed through ring
+  // kernels (analysis/fields.hpp); N >= 1 the average of N probes at theta_k = 2 pi k / N,
+  // each evaluated directly; at most kMaxAzimuthalSamples.
+  int azimuthal_samples = 0;
+  // The paper's average of the two points theta = 0, pi (probes; azimuthal_samples unused).
+  bool symmetric_two_point = false;
   FieldSelection fields;
   // The discharge times of the frames, ascending, without duplicates [sqrt(d/g)].
   std::vector<double> times;

@@ -7,6 +7,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -276,36 +277,13 @@ double worst_rotation_change(const Snapshot& s, double angle, const AveragingSet
   const FieldFrame a = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
   const FieldFrame b =
       compute_frame(test::one_sample(test::rotated(s, angle)), st, kUnitDensity, 0, 0);
-  const std::vector<const std::vector<double>*> fa = {&a.density,
-                                                      &a.velocity,
-                                                      &a.angular_velocity,
-                                                      &a.spin_supply,
-                                                      &a.stress,
-                                                      &a.stress_kinetic,
-                                                      &a.stress_contact,
-                                                      &a.stress_wall,
-                                                      &a.couple_stress,
-                                                      &a.couple_stress_kinetic,
-                                                      &a.couple_stress_contact,
-                                                      &a.couple_stress_wall};
-  const std::vector<const std::vector<double>*> fb = {&b.density,
-                                                      &b.velocity,
-                                                      &b.angular_velocity,
-                                                      &b.spin_supply,
-                                                      &b.stress,
-                                                      &b.stress_kinetic,
-                                                      &b.stress_contact,
-                                                      &b.stress_wall,
-                                                      &b.couple_stress,
-                                                      &b.couple_stress_kinetic,
-                                                      &b.couple_stress_contact,
-                                                      &b.couple_stress_wall};
+  const auto fa = test::arrays_of(a), fb = test::arrays_of(b);
   double worst = 0;
   for (std::size_t q = 0; q < fa.size(); ++q) {
-    const double scale = max_abs(*fa[q]);
-    EXPECT_GT(scale, 0) << "field " << q;
-    for (std::size_t i = 0; i < fa[q]->size(); ++i)
-      worst = std::max(worst, std::abs((*fb[q])[i] - (*fa[q])[i]) / scale);
+    const double scale = max_abs(*fa[q].second);
+    EXPECT_GT(scale, 0) << fa[q].first;
+    for (std::size_t i = 0; i < fa[q].second->size(); ++i)
+      worst = std::max(worst, std::abs((*fb[q].second)[i] - (*fa[q].second)[i]) / scale);
   }
   return worst;
 }
@@ -511,6 +489,135 @@ TEST(FieldDeterminism, SameBitsForAnyThreadCount) {
   EXPECT_EQ(a.stress, b.stress);
   EXPECT_EQ(a.couple_stress, b.couple_stress);
   EXPECT_EQ(a.velocity, b.velocity);
+}
+
+// ---- The continuous azimuthal average (azimuthal_samples 0, the ring kernels) ----
+
+// Against the converged reference, the direct computation on 256 azimuths with line integrals
+// to 1e-7, on a bed of the paper's density moving as a hopper does (a smooth mean flow, 2 %
+// fluctuations; a kernel of 2.5 d, rings out to 6 d): every field no farther than the direct
+// computation on 16 azimuths (the default before the ring kernels) and within 1e-3 of its
+// scale; the kinetic parts alone within 5e-2 of theirs: the ring takes the fluctuations about
+// the ring's mean motion, the probes about each probe's (fields.hpp), which differ at second
+// order in the fluctuations (measured 3.4e-3 and 4.0e-2, against 2.2e-2 and 0.14 for 16
+// azimuths; the totals within 1.3e-4). With velocities that are noise alone (uniform in
+// +-0.5, no mean flow) the velocity differs by 3e-2 of its scale, the kinetic parts by 4e-2
+// and 1e-1: there the two definitions are different quantities.
+TEST(FieldRing, AgreesWithTheConvergedReferenceBetterThanSixteenAzimuths) {
+  Snapshot bed = test::synthetic_bed(3000, 6.0, 21);
+  Random rng(22);
+  for (std::size_t k = 0; k < bed.position.size(); ++k) {
+    const Vec3& x = bed.position[k];
+    bed.velocity[k] =
+        Vec3(-0.1 * x.y(), 0.1 * x.x(), -0.3 - 0.01 * x.z()) + test::random_vector(rng, 0.02);
+    bed.angular_velocity[k] = Vec3(0, 0, 0.3) + test::random_vector(rng, 0.05);
+  }
+  AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{6, 3, 13, 1.0}, 256);
+  const FieldFrame ref = compute_frame(test::one_sample(bed), st, kUnitDensity, 0, 0);
+  st.azimuthal_samples = 16;
+  const FieldFrame old = compute_frame(test::one_sample(bed), st, kUnitDensity, 0, 0);
+  st.azimuthal_samples = 0;
+  const FieldFrame ring = compute_frame(test::one_sample(bed), st, kUnitDensity, 0, 0);
+  const auto e_ring = test::errors_against(ring, ref), e_old = test::errors_against(old, ref);
+  for (std::size_t q = 0; q < e_ring.size(); ++q) {
+    RecordProperty(e_ring[q].first + "_ring", std::to_string(e_ring[q].second));
+    RecordProperty(e_ring[q].first + "_16", std::to_string(e_old[q].second));
+    std::printf("[ measured ] %-22s ring %.2e  16 azimuths %.2e\n", e_ring[q].first.c_str(),
+                e_ring[q].second, e_old[q].second);
+    const bool kinetic = e_ring[q].first.find("kinetic") != std::string::npos;
+    EXPECT_LT(e_ring[q].second, kinetic ? 0.05 : 1e-3) << e_ring[q].first;
+    EXPECT_LE(e_ring[q].second, e_old[q].second) << e_ring[q].first;
+  }
+}
+
+// The identities of the direct frames hold for the ring frames: the volume integrals of the
+// density and momentum (the ring's momentum is its velocity times its density, exactly) and of
+// the contact and wall stress (the virial); a rotation about the axis changes nothing beyond
+// round-off (a point's ring kernels depend on its radius and height alone).
+TEST(FieldRing, VolumeIntegralsAndRotationInvariance) {
+  const Snapshot s = test::random_cloud(40, Vec3(0.7, -0.4, 10), 2.8, 7, false);
+  Snapshot moving = test::random_cloud(30, Vec3(0.7, -0.4, 10), 2.5, 5);
+  double mass = 0, pz = 0;
+  for (std::size_t k = 0; k < moving.radius.size(); ++k) {
+    mass += test::sphere_mass(moving.radius[k]);
+    pz += test::sphere_mass(moving.radius[k]) * moving.velocity[k].z();
+  }
+  const double h = 0.1;
+  AveragingSettings st = settings(KernelKind::SB, 2.0, FieldGrid{7.5, 4, 16, h}, 0);
+  st.fields = FieldSelection{true, true, false, false, false, false};
+  const FieldFrame f = compute_frame(test::one_sample(moving), st, kUnitDensity, 0, 0);
+  double m_int = 0, p_int = 0;
+  for (std::size_t iz = 0; iz < f.nz; ++iz)
+    for (std::size_t ir = 0; ir < f.nr; ++ir) {
+      const std::size_t i = iz * f.nr + ir;
+      // trapezoid in r with the Euler-Maclaurin end term, as VolumeIntegralIsTheTotalMass
+      const double w = (ir == 0 ? 0.5 : 1) * 2 * kPi * f.r[ir] * h * h +
+                       (ir == 0 ? h * h / 12 * 2 * kPi * h : 0);
+      m_int += w * f.density[i];
+      p_int += w * f.density[i] * f.velocity[3 * i + 2];
+    }
+  EXPECT_NEAR(m_int, mass, 1e-4 * mass);
+  double p_scale = 0;
+  for (std::size_t k = 0; k < moving.radius.size(); ++k)
+    p_scale += test::sphere_mass(moving.radius[k]) * moving.velocity[k].norm();
+  EXPECT_NEAR(p_int, pz, 1e-4 * p_scale);
+
+  const Mat3 want = virial(s);
+  const double scale = want.cwiseAbs().maxCoeff();
+  const double hr = 0.2;
+  AveragingSettings sf = settings(KernelKind::SB, 2.0, FieldGrid{6, 4.4, 15.6, hr}, 0);
+  sf.fields = FieldSelection{true, true, false, true, false, false};
+  const FieldFrame v = compute_frame(test::one_sample(s), sf, kUnitDensity, 0, 0);
+  double zz = 0, plane = 0;
+  for (std::size_t iz = 0; iz < v.nz; ++iz)
+    for (std::size_t ir = 0; ir < v.nr; ++ir) {
+      const Mat3 t = mat(v.stress, iz * v.nr + ir);
+      const double w = (ir == 0 ? 0.5 : 1) * 2 * kPi * v.r[ir] * hr * hr +
+                       (ir == 0 ? hr * hr / 12 * 2 * kPi * hr : 0);
+      zz += w * t(2, 2);
+      plane += w * (t(0, 0) + t(1, 1));
+    }
+  EXPECT_NEAR(zz, want(2, 2), 1e-3 * scale);
+  EXPECT_NEAR(plane, want(0, 0) + want(1, 1), 1e-3 * scale);
+
+  const Snapshot cloud = test::random_cloud(60, Vec3(1.0, 0.5, 8), 3.5, 9);
+  const AveragingSettings sr = settings(KernelKind::SB, 2.5, FieldGrid{4, 6, 10, 0.5}, 0);
+  EXPECT_LT(worst_rotation_change(cloud, 0.7, sr), 1e-12);
+}
+
+// On the axis the ring frame follows the rule of three or more probes (fields.hpp), exactly:
+// u_r = u_theta = 0, T_rr = T_thth, T_rth = -T_thr, no r-z or theta-z coupling.
+TEST(FieldRing, AxisValuesFollowTheStatedConvention) {
+  const Snapshot s = test::random_cloud(50, Vec3(0.4, -0.3, 6), 3.0, 12);
+  const AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{1, 6, 6, 0.5}, 0);
+  const FieldFrame f = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
+  ASSERT_EQ(f.nr, 3u);
+  const Vec3 u = vec(f.velocity, 0);
+  EXPECT_EQ(u[0], 0);
+  EXPECT_EQ(u[1], 0);
+  EXPECT_NE(u[2], 0);
+  for (const std::vector<double>* a : {&f.stress, &f.couple_stress, &f.stress_contact}) {
+    const Mat3 c = mat(*a, 0);
+    EXPECT_EQ(c(0, 0), c(1, 1));
+    EXPECT_EQ(c(0, 1), -c(1, 0));
+    for (auto [i, j] : {std::pair{0, 2}, {1, 2}, {2, 0}, {2, 1}}) EXPECT_EQ(c(i, j), 0);
+  }
+}
+
+TEST(FieldRing, SameBitsForAnyThreadCountAndCancellable) {
+  const Snapshot s = test::random_cloud(200, Vec3(0, 0, 6), 4.0, 16);
+  AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{4, 2, 10, 0.5}, 0);
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const FieldFrame a = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
+  omp_set_num_threads(3);
+  const FieldFrame b = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
+  omp_set_num_threads(before);
+  const auto fa = test::arrays_of(a), fb = test::arrays_of(b);
+  for (std::size_t q = 0; q < fa.size(); ++q)
+    EXPECT_EQ(*fa[q].second, *fb[q].second) << fa[q].first;
+  const std::atomic<bool> stop{true};
+  EXPECT_THROW(compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0, &stop), FrameCancelled);
 }
 
 TEST(FieldTemporalWeights, SumToOneZeroOutsideAndOneInstant) {

@@ -3,10 +3,13 @@
 // line integral g_ij against brute-force quadrature.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "analysis/kernels.hpp"
@@ -237,6 +240,48 @@ TEST(KernelLine, IntegratesThroughTheWholeSupportToTheRadialProfile) {
     const double want = line_brute(g, {-R, 0, 0}, {R, 0, 0});
     const Vec3 dir = Vec3(1, -2, 0.5).normalized();
     EXPECT_NEAR(g.line_integral(-R * dir, R * dir), want, 1e-6 * want) << kernel_name(k);
+  }
+}
+
+// The ring harmonics (1/2pi) int g(|x(alpha) - x_p|) cos(m alpha) d alpha against the trapezoid
+// rule on 2^16 azimuths of the formula (spectrally accurate for the smooth periodic integrand of
+// S_B and Lucy; the cut Gaussian's step at the support costs it ~1e-7 g(0)), and Heaviside's
+// closed form, over rings and points on the axis, inside the support, near and beyond its edge.
+TEST(KernelRing, HarmonicsMatchADenseAzimuthalSum) {
+  for (KernelKind k : kAll) {
+    const double width = k == KernelKind::Gaussian ? 4.0 / 3 : 4.0;
+    const SpatialKernel g(k, width);
+    const double R = g.support(), peak = g(0);
+    double worst = 0;
+    for (double r : {0.0, 0.4, 2.0, 6.0, 10.0})
+      for (double rp : {0.0, 0.1, 1.5, 5.7, 9.7})
+        for (double dz : {0.0, 0.7, 2.5, 3.9, 4.1}) {
+          const double w = (r - rp) * (r - rp) + dz * dz, b = 4 * r * rp;
+          const std::array<double, 3> h = g.ring_harmonics(w, b);
+          std::array<double, 3> want{0, 0, 0};
+          if (k == KernelKind::Heaviside) {
+            // g(0) on the arc |alpha| < a_max: (1/pi) int_0^a_max cos(m alpha) d alpha.
+            double a_max = 0;
+            if (w < R * R)
+              a_max = b > 0 && w + b > R * R ? 2 * std::asin(std::sqrt((R * R - w) / b)) : kPi;
+            want = {peak * a_max / kPi, peak * std::sin(a_max) / kPi,
+                    peak * std::sin(2 * a_max) / (2 * kPi)};
+          } else {
+            constexpr int kN = 1 << 16;
+            for (int i = 0; i < kN; ++i) {
+              const double a = 2 * kPi * i / kN;
+              const double v = g(std::sqrt(r * r + rp * rp - 2 * r * rp * std::cos(a) + dz * dz));
+              for (int m = 0; m < 3; ++m) want[m] += v * std::cos(m * a) / kN;
+            }
+          }
+          for (int m = 0; m < 3; ++m) worst = std::max(worst, std::abs(h[m] - want[m]) / peak);
+          if (b == 0) {
+            EXPECT_EQ(h[1], 0);
+            EXPECT_EQ(h[2], 0);
+          }
+        }
+    RecordProperty(std::string(kernel_name(k)) + "_worst", std::to_string(worst));
+    EXPECT_LT(worst, k == KernelKind::Gaussian ? 1e-6 : 1e-8) << kernel_name(k);
   }
 }
 

@@ -130,7 +130,7 @@ TEST(SceneJson, ResolvedHoldsEveryKeyWithItsDefault) {
   EXPECT_DOUBLE_EQ(r["averaging"]["spatial_width"].get<double>(), 4);
   EXPECT_DOUBLE_EQ(r["averaging"]["temporal_width"].get<double>(), 4);
   EXPECT_DOUBLE_EQ(r["averaging"]["sample_interval"].get<double>(), 0.5);
-  EXPECT_EQ(r["averaging"]["azimuthal_samples"], 16);
+  EXPECT_EQ(r["averaging"]["azimuthal_samples"], 0);  // the continuous average
   EXPECT_EQ(r["averaging"]["times"], json::array());
   EXPECT_EQ(r["averaging"]["fields"].size(), 6u);
   EXPECT_EQ(r["averaging"]["symmetric_two_point"], false);
@@ -349,7 +349,8 @@ INSTANTIATE_TEST_SUITE_P(
         RangeCase{"averaging.grid.z_max=-1", "averaging.grid.z_max"},
         RangeCase{"averaging.grid.z_min=100", "averaging.grid.z_max"},
         RangeCase{"averaging.grid.spacing=0", "averaging.grid.spacing"},
-        RangeCase{"averaging.azimuthal_samples=0", "averaging.azimuthal_samples"},
+        RangeCase{"averaging.azimuthal_samples=-1", "averaging.azimuthal_samples"},
+        RangeCase{"averaging.azimuthal_samples=0", ""},
         RangeCase{"averaging.azimuthal_samples=1", ""},
         RangeCase{"averaging.times=[1, -2]", "averaging.times.1"},
         RangeCase{"averaging.times=[0, 2.5]", ""}, RangeCase{"render.times=[-1]", "render.times.0"},

@@ -7,7 +7,9 @@
 #include <cstdint>
 #include <memory>
 #include <numbers>
+#include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "analysis/fields.hpp"
@@ -137,6 +139,40 @@ inline Snapshot rotated(const Snapshot& s, double a) {
     c.point = q * c.point;
   }
   return r;
+}
+
+// Every array of a frame, by name.
+inline std::vector<std::pair<std::string, const std::vector<double>*>> arrays_of(
+    const FieldFrame& f) {
+  return {{"density", &f.density},
+          {"velocity", &f.velocity},
+          {"angular_velocity", &f.angular_velocity},
+          {"spin_supply", &f.spin_supply},
+          {"stress", &f.stress},
+          {"stress_kinetic", &f.stress_kinetic},
+          {"stress_contact", &f.stress_contact},
+          {"stress_wall", &f.stress_wall},
+          {"couple_stress", &f.couple_stress},
+          {"couple_stress_kinetic", &f.couple_stress_kinetic},
+          {"couple_stress_contact", &f.couple_stress_contact},
+          {"couple_stress_wall", &f.couple_stress_wall}};
+}
+
+// Each field's largest difference from `ref` over the grid, relative to the field's scale (its
+// largest magnitude in `ref`).
+inline std::vector<std::pair<std::string, double>> errors_against(const FieldFrame& f,
+                                                                  const FieldFrame& ref) {
+  std::vector<std::pair<std::string, double>> out;
+  const auto a = arrays_of(f), b = arrays_of(ref);
+  for (std::size_t q = 0; q < a.size(); ++q) {
+    double scale = 0, worst = 0;
+    for (std::size_t i = 0; i < b[q].second->size(); ++i) {
+      scale = std::max(scale, std::abs((*b[q].second)[i]));
+      worst = std::max(worst, std::abs((*a[q].second)[i] - (*b[q].second)[i]));
+    }
+    out.emplace_back(a[q].first, scale > 0 ? worst / scale : worst);
+  }
+  return out;
 }
 
 inline std::vector<WeightedSample> one_sample(const Snapshot& s) {
