@@ -540,6 +540,14 @@ CostRates default_rates() {
   r.averaging_visits_per_s = 1.8 / 0.355e-6;
   r.averaging_probes_per_s = 1.8 / 6.1e-6;
   r.averaging_light = 0.03;
+  // The continuous average (bench/results/averaging-fast-20261222-*.md), hopper bench
+  // --averaging, 1 thread, paper: all fields 2.09 s (408 k particle-samples, 2,331 grid points
+  // in reach), density alone 0.40 s; split as ~0.8 s gathering (with the ring table) and the
+  // rest spreading: 3.2 us a particle-sample, 0.34 ms a grid point; x 1.8 on 2 threads. (The
+  // small preset's 0.56 s is about twice what this gives: its fixed costs weigh more.)
+  r.ring_particles_per_s = 1.8 / 3.2e-6;
+  r.ring_points_per_s = 1.8 / 3.4e-4;
+  r.ring_light = 0.19;
   // bench/render.sh (paper, 1024 x 768, load 5.8): contours 0.08-0.09 s, particles 0.14 s
   // (1,536 in the section); 512^2 .. 4096^2 images of 1,000 spheres under load 5: 2.65e-7 s a
   // pixel. The render figures are those of the shared machine (a stop waits for one image).
