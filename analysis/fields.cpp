@@ -846,28 +846,12 @@ struct BranchSlots {
 // (test_fields.cpp, FieldRing).
 constexpr double kBranchStep = 1.0 / 16;
 struct SegmentRule {
-  std::vector<std::vector<double>> t, w;  // by point count
-  SegmentRule() {
-    t.resize(17);
-    w.resize(17);
+  std::vector<std::vector<double>> t, w;  // by point count, on [0, 1]
+  SegmentRule() : t(17), w(17) {
     for (int n = 1; n <= 16; ++n) {
-      for (int k = 0; k < n; ++k) {  // Newton on P_n, as kernels.cpp
-        double z = std::cos(std::numbers::pi * (k + 0.75) / (n + 0.5)), dp = 1;
-        for (int it = 0; it < 100; ++it) {
-          double p0 = 1, p1 = z;
-          for (int m = 2; m <= n; ++m) {
-            const double p2 = ((2.0 * m - 1) * z * p1 - (m - 1.0) * p0) / m;
-            p0 = p1;
-            p1 = p2;
-          }
-          dp = n * (z * p1 - p0) / (z * z - 1);
-          const double dz = p1 / dp;
-          z -= dz;
-          if (std::abs(dz) < 1e-16) break;
-        }
-        t[n].push_back(0.5 * (1 + z));
-        w[n].push_back(1.0 / ((1 - z * z) * dp * dp));  // half the weight on [-1, 1]
-      }
+      gauss_legendre(n, t[n], w[n]);
+      for (double& x : t[n]) x = 0.5 * (1 + x);
+      for (double& x : w[n]) x *= 0.5;
     }
   }
   int points(double length, double support) const {
@@ -907,6 +891,18 @@ void compute_ring_frame(const Engine& engine, const AveragingSettings& s, FieldF
   Sums zero;
   zero.clear();
   std::vector<Sums> sums(points, zero);
+  // Each grid point's channel sums of a lattice, read into its Sums by read(ch, sums).
+  auto gather_all = [&](const RingLattice& lattice, const auto& read) {
+    const auto np = static_cast<std::int64_t>(points);
+#pragma omp parallel for schedule(dynamic, 4)
+    for (std::int64_t p = 0; p < np; ++p) {
+      if (cancelled()) continue;
+      std::array<double, RingLattice::kMaxChannels> ch;
+      lattice.gather(table, static_cast<int>(p % f.nr), static_cast<int>(p / f.nr), ch.data());
+      read(ch.data(), sums[p]);
+    }
+    if (cancelled()) throw FrameCancelled();
+  };
 
   // Particles.
   {
@@ -951,24 +947,17 @@ void compute_ring_frame(const Engine& engine, const AveragingSettings& s, FieldF
           cancelled);
       if (cancelled()) throw FrameCancelled();
     }
-    const auto np = static_cast<std::int64_t>(points);
-#pragma omp parallel for schedule(dynamic, 4)
-    for (std::int64_t p = 0; p < np; ++p) {
-      if (cancelled()) continue;
-      std::array<double, RingLattice::kMaxChannels> ch;
-      lattice.gather(table, static_cast<int>(p % f.nr), static_cast<int>(p / f.nr), ch.data());
-      Sums& out = sums[p];
+    gather_all(lattice, [&](const double* ch, Sums& out) {
       out.rho = ch[ps.rho];
-      if (need.momentum) out.p = get_slots(ch.data(), ps.p);
-      if (need.kinetic) out.k2 = get_slots(ch.data(), ps.k2);
+      if (need.momentum) out.p = get_slots(ch, ps.p);
+      if (need.kinetic) out.k2 = get_slots(ch, ps.k2);
       if (need.rotation) {
         out.lambda = ch[ps.lambda];
-        out.l = get_slots(ch.data(), ps.l);
+        out.l = get_slots(ch, ps.l);
       }
-      if (need.couple_kinetic) out.j = get_slots(ch.data(), ps.j);
-      if (need.spin) out.spin = get_slots(ch.data(), ps.spin);
-    }
-    if (cancelled()) throw FrameCancelled();
+      if (need.couple_kinetic) out.j = get_slots(ch, ps.j);
+      if (need.spin) out.spin = get_slots(ch, ps.spin);
+    });
   }
 
   // Branches (eq. 15, 16) and wall rays (eq. 18, 19), by Gauss-Legendre points along each.
@@ -1014,23 +1003,16 @@ void compute_ring_frame(const Engine& engine, const AveragingSettings& s, FieldF
       spread_segments(sm.pairs, pair_slots, sm.weight, 0.5);  // 1/2 d (x) (m_ij - m_ji)
       spread_segments(sm.walls, wall_slots, sm.weight, 1.0);  // d^b (x) m^b
     }
-    const auto np = static_cast<std::int64_t>(points);
-#pragma omp parallel for schedule(dynamic, 4)
-    for (std::int64_t p = 0; p < np; ++p) {
-      if (cancelled()) continue;
-      std::array<double, RingLattice::kMaxChannels> ch;
-      lattice.gather(table, static_cast<int>(p % f.nr), static_cast<int>(p / f.nr), ch.data());
-      Sums& out = sums[p];
+    gather_all(lattice, [&](const double* ch, Sums& out) {
       if (need.contact_stress) {
-        out.tc = get_slots(ch.data(), pair_slots.t);
-        out.tw = get_slots(ch.data(), wall_slots.t);
+        out.tc = get_slots(ch, pair_slots.t);
+        out.tw = get_slots(ch, wall_slots.t);
       }
       if (need.contact_couple) {
-        out.mc = get_slots(ch.data(), pair_slots.m);
-        out.mw = get_slots(ch.data(), wall_slots.m);
+        out.mc = get_slots(ch, pair_slots.m);
+        out.mw = get_slots(ch, wall_slots.m);
       }
-    }
-    if (cancelled()) throw FrameCancelled();
+    });
   }
 
   for (std::size_t p = 0; p < points; ++p) accumulate(f, s.fields, p, finish(sums[p]), 1, 0, 1);

@@ -574,6 +574,12 @@ std::array<double, 3> SpatialKernel::ring_harmonics(double w, double b) const {
   return h;
 }
 
+void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w) {
+  const GaussLegendre q(n);
+  x = q.x;
+  w = q.w;
+}
+
 TemporalKernel::TemporalKernel(KernelKind kind, double width) : kind_(kind), width_(width) {
   if (!(width >= 0) || !std::isfinite(width))
     throw std::invalid_argument("temporal kernel width must be non-negative and finite");

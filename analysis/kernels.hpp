@@ -5,6 +5,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 #include "scene/averaging.hpp"
 #include "sim/vec.hpp"
@@ -62,6 +63,10 @@ class SpatialKernel {
   const KernelShape* shape_;       // shared, immutable, one per kind
   double inv_support2_, scale_;    // 1 / support^2, 1 / support^3
 };
+
+// The n-point Gauss-Legendre rule on [-1, 1]: nodes x and weights w (Newton on the Legendre
+// recurrence, to round-off).
+void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w);
 
 // A temporal kernel f(s) with int f(s) ds = 1: the S_B function of eq. 24 for sb, and the
 // one-dimensional analogues of the others (gaussian cut at 3 widths and renormalised, Lucy

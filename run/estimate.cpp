@@ -31,9 +31,9 @@ constexpr double kPi = std::numbers::pi;
 // packing (pairs and walls).
 constexpr double kPackingFraction = 0.60;  // measured 0.587 (small), 0.598 (paper)
 // fill + settle: small 15.8 (fill 2, fall 9.1), paper 24.05 (fill 5, fall 14.0)
-constexpr double kSettleTime = 4.9;       // [sqrt(d/g)]
-constexpr double kEmptyTail = 4.0;        // [sqrt(d/g)]
-constexpr double kReposeTangent = 0.62;   // tan 32 degrees (small: 91 left, 105 modelled)
+constexpr double kSettleTime = 4.9;           // [sqrt(d/g)]
+constexpr double kEmptyTail = 4.0;            // [sqrt(d/g)]
+constexpr double kReposeTangent = 0.62;       // tan 32 degrees (small: 91 left, 105 modelled)
 constexpr double kContactsPerParticle = 2.9;  // a settled bed (bench: 2.5 pairs) and walls
 // What a run's snapshots hold on average, the fill's falling ones included (the paper's first
 // 52 time units: 1.7; small: 2.1); the expected reading's contact bytes.
@@ -52,7 +52,7 @@ constexpr double kParticleRecord = 8 + 8 + 3 * 24;
 constexpr double kContactRecord = 8 + 8 + 4 + 5 * 24;
 constexpr double kSnapshotOverhead = 6000;
 constexpr double kFrameOverhead = 8000;
-constexpr double kSeriesRow = 130;  // small: 534,775 bytes for 4,161 rows
+constexpr double kSeriesRow = 130;                    // small: 534,775 bytes for 4,161 rows
 constexpr double kSnapshotInMemory = 8 + 8 + 3 * 24;  // Snapshot: id, radius, 3 Vec3
 constexpr double kContactInMemory = 144;              // ContactRecord
 // A checkpoint: the particles' state and their neighbour entries with histories (paper at t = 50:
@@ -108,7 +108,7 @@ struct Drain {
     if (b <= a) return 0;
     if (!(rate > 0)) return n0 * (b - a);
     const double t_floor = lag + (n0 - floor) / rate;  // when the flow stops
-    const auto F = [&](double t) {  // the integral from 0 to t
+    const auto F = [&](double t) {                     // the integral from 0 to t
       if (t <= lag) return n0 * t;
       const double flowing = std::min(t, t_floor) - lag;
       double v = n0 * lag + n0 * flowing - 0.5 * rate * flowing * flowing;
@@ -125,8 +125,7 @@ struct Drain {
 // point that lies inside the bed (a cylinder of radius R from z = 0 to `bed_top`), each point
 // weighted by its probes (`azimuths` off the axis, one on it). Sampled: at most 32 x 32 points
 // of the grid and a lattice of points in the ball.
-double reach_volume(const FieldGrid& g, double azimuths, double support, double R,
-                    double bed_top) {
+double reach_volume(const FieldGrid& g, double azimuths, double support, double R, double bed_top) {
   static const std::vector<std::array<double, 3>> ball = [] {
     std::vector<std::array<double, 3>> pts;
     const int n = 7;
@@ -172,16 +171,17 @@ struct Model {
   double beverloo = 0;                       // particles per time unit (0: none predicted)
   double stagnant = 0;                       // particles a flat bottom keeps
   double contacts_per_particle = kContactsPerParticle;
-  double support = 0;                        // of the spatial kernel [d]
+  double support = 0;  // of the spatial kernel [d]
   double grid_points = 0, azimuths = 0, samples_per_frame = 0;
   double grid_points_probes = 0;  // probes of one frame: the azimuths of each point off the axis
-  bool light = false;  // no contact field
-  bool ring = false;   // the continuous azimuthal average (ring kernels)
-  double ring_nodes = 1;  // (support / lattice spacing)^2 / 4096
+  bool light = false;             // no contact field
+  bool ring = false;              // the continuous azimuthal average (ring kernels)
+  double ring_nodes = 1;          // (support / lattice spacing)^2 / 4096
   // Grid points within the kernel's reach of a bed of n particles (all of them without a hopper).
   double ring_points(double n) const {
     const FieldGrid& g = s.averaging.grid;
-    const double nr = axis_points(g.r_max, g.spacing), nz = axis_points(g.z_max - g.z_min, g.spacing);
+    const double nr = axis_points(g.r_max, g.spacing),
+                 nz = axis_points(g.z_max - g.z_min, g.spacing);
     if (!(R > 0)) return nr * nz;
     const double r_in = std::min(nr, std::floor((R + support) / g.spacing) + 1);
     const double z_lo = std::max(g.z_min, -support), z_hi = std::min(g.z_max, bed_top(n) + support);
@@ -216,8 +216,8 @@ struct Model {
 };
 
 struct StagePlan {
-  double length = 0;        // [sqrt(d/g)]
-  bool open = false;        // the orifice is open during it
+  double length = 0;  // [sqrt(d/g)]
+  bool open = false;  // the orifice is open during it
 };
 
 // The stages' lengths, expected or bound, and the drain of the expected reading.
@@ -330,9 +330,9 @@ CostCase run_case(const Model& m, bool bound) {
     }
   }
   if (m.ring) {
-    c.averaging_s = (c.averaging_visits / r.ring_particles_per_s +
-                     c.averaging_probes / r.ring_points_per_s) *
-                    (m.light ? r.ring_light : 1.0);
+    c.averaging_s =
+        (c.averaging_visits / r.ring_particles_per_s + c.averaging_probes / r.ring_points_per_s) *
+        (m.light ? r.ring_light : 1.0);
   } else {
     c.averaging_s = (c.averaging_visits / r.averaging_visits_per_s +
                      c.averaging_probes / r.averaging_probes_per_s) *
@@ -382,7 +382,8 @@ CostCase run_case(const Model& m, bool bound) {
   const double points = m.grid_points;
   const double frame_bytes = points * doubles_per_point(av.fields) * 8 + kFrameOverhead;
   c.fields_bytes = c.frames > 0 ? c.frames * frame_bytes + 4096 : 0;
-  c.series_bytes = (std::floor(t / o.series_interval) + 2 + static_cast<double>(stages.size())) * kSeriesRow;
+  c.series_bytes =
+      (std::floor(t / o.series_interval) + 2 + static_cast<double>(stages.size())) * kSeriesRow;
 
   // Renders: at each render time its particle kinds, weighting_function, particles and
   // contacts VTU; with a frame at that time its field kinds and fields VTU.
@@ -433,16 +434,15 @@ CostCase run_case(const Model& m, bool bound) {
   // window writes); the one left at the end of the expected run holds the particles left, its
   // windows closed.
   const double pending = av.wants_frames() ? m.samples_per_frame : 0;
-  const double one_checkpoint =
-      m.n0 * kCheckpointPerParticle +
-      pending * m.n0 * (kParticleRecord + contacts * kContactRecord);
+  const double one_checkpoint = m.n0 * kCheckpointPerParticle +
+                                pending * m.n0 * (kParticleRecord + contacts * kContactRecord);
   c.checkpoint_bytes = bound ? one_checkpoint : c.particles_end * kCheckpointPerParticle;
   const double checkpoints = std::floor(t / std::max(o.checkpoint_interval, dt)) + 1;
 
   c.output_bytes = c.snapshot_bytes + c.contact_bytes + c.fields_bytes + c.image_bytes +
                    c.vtu_bytes + c.series_bytes + c.checkpoint_bytes;
-  const double written = c.snapshot_bytes + c.contact_bytes + c.fields_bytes +
-                         checkpoints * one_checkpoint;
+  const double written =
+      c.snapshot_bytes + c.contact_bytes + c.fields_bytes + checkpoints * one_checkpoint;
   c.writing_s = written / r.write_bytes_per_s;
   c.simulation_s = c.particle_steps / r.particle_steps_per_s + c.steps * r.step_seconds;
   c.fill_s = s.particles.kind == SourceKind::Fill ? m.n0 / r.fill_particles_per_s : 0;
@@ -451,8 +451,8 @@ CostCase run_case(const Model& m, bool bound) {
   // Peak memory: the process, the simulation, the samples the averaging holds (its queue, the
   // window being filled, the checkpoint's copies are the same objects) with their cell grids,
   // a frame and its copy for the render thread, the render thread's snapshots and canvas.
-  const double snapshot_mem =
-      m.n0 * kSnapshotInMemory + (av.fields.needs_contacts() ? m.n0 * contacts * kContactInMemory : 0);
+  const double snapshot_mem = m.n0 * kSnapshotInMemory +
+                              (av.fields.needs_contacts() ? m.n0 * contacts * kContactInMemory : 0);
   // (small: 223 MB estimated 230; the paper's first 52 time units: 393 MB, estimated 482)
   double mem = r.process_bytes + m.n0 * r.sim_bytes_per_particle;
   if (av.wants_frames()) {
@@ -468,9 +468,12 @@ CostCase run_case(const Model& m, bool bound) {
 
 std::string key_of_particles(const Scene& s) {
   switch (s.particles.kind) {
-    case SourceKind::Fill: return "particles.fill.count";
-    case SourceKind::List: return "particles.list";
-    case SourceKind::File: return "particles.file";
+    case SourceKind::Fill:
+      return "particles.fill.count";
+    case SourceKind::List:
+      return "particles.list";
+    case SourceKind::File:
+      return "particles.file";
   }
   return "particles";
 }
@@ -505,7 +508,8 @@ std::string stage_key(const Scene& s) {
 
 std::string averaging_key(const Scene& s, const CostEstimate& e) {
   const AveragingSettings& a = s.averaging;
-  const double frames_every = a.every > 0 ? e.bound.frames - static_cast<double>(a.times.size()) : 0;
+  const double frames_every =
+      a.every > 0 ? e.bound.frames - static_cast<double>(a.times.size()) : 0;
   const double dt_factor = 0.5 / a.sample_interval, width_factor = a.temporal_width / 4;
   return pick({{"averaging.azimuthal_samples", e.azimuths / 16},
                {"averaging.times", static_cast<double>(a.times.size()) / 4},
@@ -554,9 +558,9 @@ CostRates default_rates() {
   r.image_seconds = 0.02;
   r.image_seconds_per_pixel = 2.65e-7;
   r.image_seconds_per_particle = 2.6e-5;
-  r.vtu_seconds_per_particle = 4.2e-6;   // 0.10 s for 24,000
-  r.vtu_seconds_per_contact = 7.0e-6;    // 0.44 s for 62,391
-  r.vtu_seconds_per_point = 1.4e-5;      // 0.07 s for 5,061
+  r.vtu_seconds_per_particle = 4.2e-6;  // 0.10 s for 24,000
+  r.vtu_seconds_per_contact = 7.0e-6;   // 0.44 s for 62,391
+  r.vtu_seconds_per_point = 1.4e-5;     // 0.07 s for 5,061
   r.write_bytes_per_s = 500e6;
   r.fill_particles_per_s = 250e3;
   // Sizes in the small preset's run directory and 512^2 .. 4096^2 images.
@@ -581,9 +585,9 @@ CostEstimate estimate_cost(const Scene& s, const CostRates& rates) {
   if (s.hopper) {
     m.R = s.hopper->diameter / 2;
     if (const std::optional<SizeMoments> sizes = scene_size_moments(s)) {
-      const double w = beverloo_rate(kPackingFraction * s.material.density,
-                                     s.hopper->orifice_diameter, *sizes, DischargeSummary::kC,
-                                     DischargeSummary::kK, std::abs(s.gravity[2]));
+      const double w =
+          beverloo_rate(kPackingFraction * s.material.density, s.hopper->orifice_diameter, *sizes,
+                        DischargeSummary::kC, DischargeSummary::kK, std::abs(s.gravity[2]));
       m.beverloo = std::isfinite(w) && w > 0 ? w : 0;
     }
     // The stagnant ring a flat bottom keeps: a cone at the angle of repose from the orifice's
@@ -627,28 +631,26 @@ CostEstimate estimate_cost(const Scene& s, const CostRates& rates) {
   const double pixels = static_cast<double>(s.render.width) * s.render.height;
   if (!s.render.times.empty()) {
     const double section = m.R > 0 ? std::min(1.0, 2.0 / (kPi * m.R)) : 0.1;
-    pieces.push_back({"one image " + std::to_string(s.render.width) + " x " +
-                          std::to_string(s.render.height),
-                      rates.image_seconds + pixels * rates.image_seconds_per_pixel +
-                          m.n0 * section * rates.image_seconds_per_particle});
-    pieces.push_back({"one contacts VTU",
-                      m.n0 * m.contacts_per_particle * rates.vtu_seconds_per_contact});
+    pieces.push_back(
+        {"one image " + std::to_string(s.render.width) + " x " + std::to_string(s.render.height),
+         rates.image_seconds + pixels * rates.image_seconds_per_pixel +
+             m.n0 * section * rates.image_seconds_per_particle});
+    pieces.push_back(
+        {"one contacts VTU", m.n0 * m.contacts_per_particle * rates.vtu_seconds_per_contact});
   }
   const double snapshot_bytes =
-      m.n0 * (kParticleRecord +
-              ((s.output.contacts || !s.render.times.empty()) ? m.contacts_per_particle *
-                                                                      kContactRecord
-                                                                : 0));
+      m.n0 * (kParticleRecord + ((s.output.contacts || !s.render.times.empty())
+                                     ? m.contacts_per_particle * kContactRecord
+                                     : 0));
   pieces.push_back({"one snapshot write", snapshot_bytes / rates.write_bytes_per_s});
-  pieces.push_back({"the checkpoint written at a stop",
-                    e.bound.checkpoint_bytes / rates.write_bytes_per_s});
+  pieces.push_back(
+      {"the checkpoint written at a stop", e.bound.checkpoint_bytes / rates.write_bytes_per_s});
   if (av.wants_frames()) {
-    pieces.push_back({"one fields frame write", m.grid_points * doubles_per_point(av.fields) * 8 /
-                                                    rates.write_bytes_per_s});
-    const double probe = m.samples_per_frame * std::min(m.n0, m.n_density * 4.0 / 3.0 * kPi *
-                                                                   std::pow(m.support, 3));
-    pieces.push_back({"one averaging probe", probe / rates.averaging_visits_per_s *
-                                                 rates.threads *
+    pieces.push_back({"one fields frame write",
+                      m.grid_points * doubles_per_point(av.fields) * 8 / rates.write_bytes_per_s});
+    const double probe = m.samples_per_frame *
+                         std::min(m.n0, m.n_density * 4.0 / 3.0 * kPi * std::pow(m.support, 3));
+    pieces.push_back({"one averaging probe", probe / rates.averaging_visits_per_s * rates.threads *
                                                  (m.light ? rates.averaging_light : 1.0)});
   }
   for (const auto& [what, sec] : pieces) {
@@ -678,18 +680,16 @@ CostEstimate estimate_cost(const Scene& s, const CostRates& rates) {
     e.work_key = s.output.snapshot_interval > 0 ? "output.snapshot_interval" : key_of_particles(s);
   }
   const std::vector<std::pair<std::string, double>> kinds = {
-      {"snapshots", b.snapshot_bytes}, {"contacts", b.contact_bytes},
-      {"fields", b.fields_bytes},      {"images", b.image_bytes},
-      {"vtus", b.vtu_bytes},           {"series", b.series_bytes},
+      {"snapshots", b.snapshot_bytes},   {"contacts", b.contact_bytes}, {"fields", b.fields_bytes},
+      {"images", b.image_bytes},         {"vtus", b.vtu_bytes},         {"series", b.series_bytes},
       {"checkpoint", b.checkpoint_bytes}};
   e.output_part = pick(kinds);
   if (e.output_part == "snapshots") {
     e.output_key = "output.snapshot_interval";
   } else if (e.output_part == "contacts") {
     // The contacts ride on the snapshots: their count is what multiplies them.
-    e.output_key = s.output.contacts && s.output.snapshot_interval > 0
-                       ? "output.snapshot_interval"
-                       : "render.times";
+    e.output_key = s.output.contacts && s.output.snapshot_interval > 0 ? "output.snapshot_interval"
+                                                                       : "render.times";
   } else if (e.output_part == "fields") {
     e.output_key = pick({{"averaging.every", av.every > 0 ? b.frames : 0},
                          {"averaging.times", static_cast<double>(av.times.size())},
@@ -792,9 +792,8 @@ std::string describe(const CostEstimate& e) {
     o << "  " << what << ": " << seconds_text(c.total_s) << " on " << e.rates.threads
       << " threads (simulation " << seconds_text(c.simulation_s + c.fill_s) << ", averaging "
       << seconds_text(c.averaging_s) << ", rendering " << seconds_text(c.rendering_s)
-      << ", writing " << seconds_text(c.writing_s) << "); output "
-      << format_bytes(c.output_bytes) << "; peak memory " << format_bytes(c.peak_memory_bytes)
-      << "\n";
+      << ", writing " << seconds_text(c.writing_s) << "); output " << format_bytes(c.output_bytes)
+      << "; peak memory " << format_bytes(c.peak_memory_bytes) << "\n";
   };
   char buf[256];
   o << "cost estimate (run/estimate.hpp; rates of hopper bench on this machine):\n";
@@ -808,12 +807,11 @@ std::string describe(const CostEstimate& e) {
   line("at most (every stage to its max_duration, nobody leaving)", e.bound);
   const CostCase& b = e.bound;
   o << "  output at most: snapshots " << format_bytes(b.snapshot_bytes) << ", contacts "
-    << format_bytes(b.contact_bytes) << ", fields " << format_bytes(b.fields_bytes)
-    << ", images " << format_bytes(b.image_bytes) << ", VTUs " << format_bytes(b.vtu_bytes)
-    << ", series " << format_bytes(b.series_bytes) << ", checkpoint "
-    << format_bytes(b.checkpoint_bytes) << "\n";
-  o << "  most of the work: " << e.work_part << " (" << e.work_key << "); most of the output: "
-    << e.output_part << " (" << e.output_key << ")\n";
+    << format_bytes(b.contact_bytes) << ", fields " << format_bytes(b.fields_bytes) << ", images "
+    << format_bytes(b.image_bytes) << ", VTUs " << format_bytes(b.vtu_bytes) << ", series "
+    << format_bytes(b.series_bytes) << ", checkpoint " << format_bytes(b.checkpoint_bytes) << "\n";
+  o << "  most of the work: " << e.work_part << " (" << e.work_key
+    << "); most of the output: " << e.output_part << " (" << e.output_key << ")\n";
   o << "  a stop takes effect within " << seconds_text(e.stop_latency_s) << " ("
     << e.stop_latency_what << ")\n";
   return o.str();

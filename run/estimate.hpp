@@ -42,32 +42,32 @@ namespace hopper {
 // cores). Defaults measured with `hopper bench` (bench/results/estimate-*.md).
 struct CostRates {
   int threads = 2;
-  double particle_steps_per_s = 0;       // the simulation [1/s]
-  double step_seconds = 0;               // a step's cost whatever its particles [s]
-  double averaging_visits_per_s = 0;     // particle visits of a probe, contact fields asked [1/s]
-  double averaging_probes_per_s = 0;     // probes x samples, their fixed cost [1/s]
-  double averaging_light = 0;            // the cost without contact fields, as a fraction
+  double particle_steps_per_s = 0;    // the simulation [1/s]
+  double step_seconds = 0;            // a step's cost whatever its particles [s]
+  double averaging_visits_per_s = 0;  // particle visits of a probe, contact fields asked [1/s]
+  double averaging_probes_per_s = 0;  // probes x samples, their fixed cost [1/s]
+  double averaging_light = 0;         // the cost without contact fields, as a fraction
   // The continuous azimuthal average (azimuthal_samples 0, ring kernels): particles of a sample
   // spread (with their contacts when contact fields are asked), and grid points gathered (per
   // 4096 lattice nodes of the kernel's reach, (support / lattice spacing)^2) [1/s].
   double ring_particles_per_s = 0;
   double ring_points_per_s = 0;
-  double ring_light = 0;                 // the cost without contact fields, as a fraction
-  double image_seconds = 0;              // an image's fixed cost [s]
-  double image_seconds_per_pixel = 0;    // [s]
-  double image_seconds_per_particle = 0; // per particle of the central section drawn [s]
-  double vtu_seconds_per_particle = 0;   // particles_T.vtu [s]
-  double vtu_seconds_per_contact = 0;    // contacts_T.vtu [s]
-  double vtu_seconds_per_point = 0;      // fields_T.vtu, per grid point [s]
-  double write_bytes_per_s = 0;          // HDF5 appends [bytes/s]
-  double fill_particles_per_s = 0;       // the random fill before the first step [1/s]
-  double png_bytes = 0;                  // a PNG's size: this plus per pixel (measured) [bytes]
-  double png_bytes_per_pixel = 0;        // [bytes]
-  double vtu_bytes_per_point = 0;        // fields_T.vtu, per grid point and field value [bytes]
-  double vtu_bytes_per_particle = 0;     // particles_T.vtu [bytes]
-  double vtu_bytes_per_contact = 0;      // contacts_T.vtu [bytes]
-  double process_bytes = 0;              // the process before any run (VTK, OSMesa, ...) [bytes]
-  double sim_bytes_per_particle = 0;     // particles, neighbour list, histories, walls [bytes]
+  double ring_light = 0;                  // the cost without contact fields, as a fraction
+  double image_seconds = 0;               // an image's fixed cost [s]
+  double image_seconds_per_pixel = 0;     // [s]
+  double image_seconds_per_particle = 0;  // per particle of the central section drawn [s]
+  double vtu_seconds_per_particle = 0;    // particles_T.vtu [s]
+  double vtu_seconds_per_contact = 0;     // contacts_T.vtu [s]
+  double vtu_seconds_per_point = 0;       // fields_T.vtu, per grid point [s]
+  double write_bytes_per_s = 0;           // HDF5 appends [bytes/s]
+  double fill_particles_per_s = 0;        // the random fill before the first step [1/s]
+  double png_bytes = 0;                   // a PNG's size: this plus per pixel (measured) [bytes]
+  double png_bytes_per_pixel = 0;         // [bytes]
+  double vtu_bytes_per_point = 0;         // fields_T.vtu, per grid point and field value [bytes]
+  double vtu_bytes_per_particle = 0;      // particles_T.vtu [bytes]
+  double vtu_bytes_per_contact = 0;       // contacts_T.vtu [bytes]
+  double process_bytes = 0;               // the process before any run (VTK, OSMesa, ...) [bytes]
+  double sim_bytes_per_particle = 0;      // particles, neighbour list, histories, walls [bytes]
 };
 // The rates measured on this machine (run/estimate.cpp cites the bench record).
 CostRates default_rates();
@@ -80,13 +80,13 @@ struct CostCase {
   double discharge_time = 0;  // the discharge clock at the end [sqrt(d/g)]
   double particles_end = 0;   // left at the end
 
-  double frames = 0;            // fields frames
+  double frames = 0;  // fields frames
   // Probes: frames x samples x probes, summed; visits: frames x samples x probes x particles
   // in reach. For the continuous average: probes are frames x grid points within the bed's
   // reach (x lattice nodes / 4096), visits frames x samples x particles.
   double averaging_probes = 0;
   double averaging_visits = 0;
-  double snapshots = 0;         // stored in snapshots.h5 (regular and at render times)
+  double snapshots = 0;  // stored in snapshots.h5 (regular and at render times)
   double images = 0, vtus = 0;
 
   // Seconds of compute at the rates' thread count.
@@ -96,8 +96,7 @@ struct CostCase {
   // Bytes written, by kind.
   double snapshot_bytes = 0;  // particle records
   double contact_bytes = 0;   // contact records stored with the snapshots
-  double fields_bytes = 0, image_bytes = 0, vtu_bytes = 0, series_bytes = 0,
-         checkpoint_bytes = 0;
+  double fields_bytes = 0, image_bytes = 0, vtu_bytes = 0, series_bytes = 0, checkpoint_bytes = 0;
   double output_bytes = 0;  // all of them
 
   double peak_memory_bytes = 0;
@@ -111,8 +110,8 @@ struct CostEstimate {
   double particles_in_reach = 0;  // of a probe, mean over the grid, the full bed
   double contacts_per_particle = 0;
   CostCase expected, bound;
-  double stop_latency_s = 0;        // the longest piece of work that does not see a stop [s]
-  std::string stop_latency_what;    // which ("one image 1024 x 768", ...)
+  double stop_latency_s = 0;      // the longest piece of work that does not see a stop [s]
+  std::string stop_latency_what;  // which ("one image 1024 x 768", ...)
   // The key path that most drives the bound's compute and the bound's bytes (for a refusal:
   // "averaging.azimuthal_samples"), and each part's share of the bound's seconds.
   std::string work_key, output_key;

@@ -477,18 +477,21 @@ TEST(FieldSelection, OnlyTheSelectedFieldsAndContactsOnlyWhenNeeded) {
   EXPECT_THROW(compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0), std::invalid_argument);
 }
 
+// 8 probes and the continuous average (0): every array the same on 1 and 3 threads.
 TEST(FieldDeterminism, SameBitsForAnyThreadCount) {
   const Snapshot s = test::random_cloud(200, Vec3(0, 0, 6), 4.0, 16);
-  AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{4, 2, 10, 0.5}, 8);
-  const int before = omp_get_max_threads();
-  omp_set_num_threads(1);
-  const FieldFrame a = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
-  omp_set_num_threads(3);
-  const FieldFrame b = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
-  omp_set_num_threads(before);
-  EXPECT_EQ(a.stress, b.stress);
-  EXPECT_EQ(a.couple_stress, b.couple_stress);
-  EXPECT_EQ(a.velocity, b.velocity);
+  for (int azimuths : {8, 0}) {
+    AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{4, 2, 10, 0.5}, azimuths);
+    const int before = omp_get_max_threads();
+    omp_set_num_threads(1);
+    const FieldFrame a = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
+    omp_set_num_threads(3);
+    const FieldFrame b = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
+    omp_set_num_threads(before);
+    const auto fa = test::arrays_of(a), fb = test::arrays_of(b);
+    for (std::size_t q = 0; q < fa.size(); ++q)
+      EXPECT_EQ(*fa[q].second, *fb[q].second) << fa[q].first << " " << azimuths;
+  }
 }
 
 // ---- The continuous azimuthal average (azimuthal_samples 0, the ring kernels) ----
@@ -518,16 +521,7 @@ TEST(FieldRing, AgreesWithTheConvergedReferenceBetterThanSixteenAzimuths) {
   const FieldFrame old = compute_frame(test::one_sample(bed), st, kUnitDensity, 0, 0);
   st.azimuthal_samples = 0;
   const FieldFrame ring = compute_frame(test::one_sample(bed), st, kUnitDensity, 0, 0);
-  const auto e_ring = test::errors_against(ring, ref), e_old = test::errors_against(old, ref);
-  for (std::size_t q = 0; q < e_ring.size(); ++q) {
-    RecordProperty(e_ring[q].first + "_ring", std::to_string(e_ring[q].second));
-    RecordProperty(e_ring[q].first + "_16", std::to_string(e_old[q].second));
-    std::printf("[ measured ] %-22s ring %.2e  16 azimuths %.2e\n", e_ring[q].first.c_str(),
-                e_ring[q].second, e_old[q].second);
-    const bool kinetic = e_ring[q].first.find("kinetic") != std::string::npos;
-    EXPECT_LT(e_ring[q].second, kinetic ? 0.05 : 1e-3) << e_ring[q].first;
-    EXPECT_LE(e_ring[q].second, e_old[q].second) << e_ring[q].first;
-  }
+  test::expect_closer_than(ring, old, ref);
 }
 
 // The identities of the direct frames hold for the ring frames: the volume integrals of the
@@ -604,18 +598,9 @@ TEST(FieldRing, AxisValuesFollowTheStatedConvention) {
   }
 }
 
-TEST(FieldRing, SameBitsForAnyThreadCountAndCancellable) {
+TEST(FieldRing, ACancelledFrameThrows) {
   const Snapshot s = test::random_cloud(200, Vec3(0, 0, 6), 4.0, 16);
-  AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{4, 2, 10, 0.5}, 0);
-  const int before = omp_get_max_threads();
-  omp_set_num_threads(1);
-  const FieldFrame a = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
-  omp_set_num_threads(3);
-  const FieldFrame b = compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0);
-  omp_set_num_threads(before);
-  const auto fa = test::arrays_of(a), fb = test::arrays_of(b);
-  for (std::size_t q = 0; q < fa.size(); ++q)
-    EXPECT_EQ(*fa[q].second, *fb[q].second) << fa[q].first;
+  const AveragingSettings st = settings(KernelKind::SB, 2.5, FieldGrid{4, 2, 10, 0.5}, 0);
   const std::atomic<bool> stop{true};
   EXPECT_THROW(compute_frame(test::one_sample(s), st, kUnitDensity, 0, 0, &stop), FrameCancelled);
 }

@@ -52,16 +52,7 @@ TEST(RingAverage, PaperSizedBedAgainstTheConvergedReference) {
   const FieldFrame ref = frame(256, t_ref);
   std::printf("[ measured ] one sample: ring %.2f s, 16 azimuths %.1f s, 256 azimuths %.1f s\n",
               t_ring, t_old, t_ref);
-  const auto e_ring = errors_against(ring, ref), e_old = errors_against(old, ref);
-  for (std::size_t q = 0; q < e_ring.size(); ++q) {
-    RecordProperty(e_ring[q].first + "_ring", std::to_string(e_ring[q].second));
-    RecordProperty(e_ring[q].first + "_16", std::to_string(e_old[q].second));
-    std::printf("[ measured ] %-22s ring %.2e  16 azimuths %.2e\n", e_ring[q].first.c_str(),
-                e_ring[q].second, e_old[q].second);
-    const bool kinetic = e_ring[q].first.find("kinetic") != std::string::npos;
-    EXPECT_LT(e_ring[q].second, kinetic ? 0.05 : 1e-3) << e_ring[q].first;
-    EXPECT_LE(e_ring[q].second, e_old[q].second) << e_ring[q].first;
-  }
+  expect_closer_than(ring, old, ref);
 }
 
 }  // namespace

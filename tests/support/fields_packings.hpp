@@ -2,9 +2,12 @@
 // clouds with random contacts, and a synthetic paper-size packing for the timing.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -173,6 +176,24 @@ inline std::vector<std::pair<std::string, double>> errors_against(const FieldFra
     out.emplace_back(a[q].first, scale > 0 ? worst / scale : worst);
   }
   return out;
+}
+
+// The ring frame against the reference: each field no farther than `old` (16 probes) and
+// within 1e-3 of its scale, the kinetic parts within 5e-2 (test_fields.cpp, FieldRing, says
+// why); the errors printed and recorded.
+inline void expect_closer_than(const FieldFrame& ring, const FieldFrame& old,
+                               const FieldFrame& ref) {
+  const auto e_ring = errors_against(ring, ref), e_old = errors_against(old, ref);
+  for (std::size_t q = 0; q < e_ring.size(); ++q) {
+    const std::string& name = e_ring[q].first;
+    ::testing::Test::RecordProperty(name + "_ring", std::to_string(e_ring[q].second));
+    ::testing::Test::RecordProperty(name + "_16", std::to_string(e_old[q].second));
+    std::printf("[ measured ] %-22s ring %.2e  16 azimuths %.2e\n", name.c_str(), e_ring[q].second,
+                e_old[q].second);
+    const bool kinetic = name.find("kinetic") != std::string::npos;
+    EXPECT_LT(e_ring[q].second, kinetic ? 0.05 : 1e-3) << name;
+    EXPECT_LE(e_ring[q].second, e_old[q].second) << name;
+  }
 }
 
 inline std::vector<WeightedSample> one_sample(const Snapshot& s) {
