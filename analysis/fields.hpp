@@ -73,16 +73,21 @@ struct WeightedSample {
 // sum h I w, sum h m v v, sum h I v w, the contact, wall and spin sums) are averaged over the
 // ring in the basis at each theta, and the fields follow from the averaged sums: u = <P> /
 // <rho>, omega = <sum h I w> / <lambda>, kinetic stress -(<sum h m v v> - <P> u), kinetic couple
-// stress -(<sum h I v w> - u <sum h I w>) (the fluctuations about the ring's mean motion, where
-// the probes take P / rho at each probe: the two differ at second order in the fluctuations
-// along the ring). The contact and wall parts are linear, the same quantity as the probes'
+// stress -(<sum h I v w> - u <sum h I w>) (the fluctuations about the ring's mean motion),
+// where the probes take P / rho at each probe and average that: a different quantity. Where
+// the ring is dense the two differ at second order in the fluctuations along it; where a probe
+// sees one or two particles (the sparse top of a bed, by the wall) at first order: a lone
+// particle's velocity averages to u_r = 0 over the probes, to v_r H_1 / H_0 on the ring. The
+// density, spin supply and the contact and wall parts are linear, the probes' limit itself.
 // limit. Branches and wall rays are integrated by Gauss-Legendre points (one per support / 16 of
 // their length, at least 2) instead of line_integral; the points are spread onto a lattice in
-// (r, z) of spacing at most support / 64 by cubic weights. Against 256 probes, on a bed moving
-// as a hopper does: every field closer than 16 probes and within 1e-3 of its scale (the density
-// within 1e-5, the contact stress 1.1e-4, the totals 1.2e-4), the kinetic parts 3e-3 and 4e-2
-// of theirs (the different reference motion; 16 probes 2e-2 and 0.14); test_fields.cpp
-// (FieldRing) and the paper's bed in tests/physics.
+// (r, z) of spacing at most support / 64 by cubic weights. Against 256 probes the linear fields
+// are within 2e-4 of their scale (the density 1e-5; 16 probes 2e-3 to 9e-2), on a small bed and
+// on the paper's (test_fields.cpp FieldRing, tests/physics/test_ring_average.cpp). The motion's
+// fields, on a small bed moving as a hopper does, within 1e-3 (the kinetic parts 3e-3 and 4e-2
+// of theirs), closer than 16 probes; on the paper's bed up to 0.14 (velocity) and 0.22 (angular
+// velocity) of their scale at its sparse top corner, 16 probes 0.03 and 0.06: there ask for
+// probes (azimuthal_samples N) to get the probes' quantity.
 // Cost: the points of each sample once, plus the grid points times the lattice nodes within
 // reach, whatever N; about 1/40 of 16 probes on the paper's bed
 // (bench/results/averaging-fast-*.md).

@@ -544,7 +544,7 @@ CostRates default_rates() {
   r.averaging_visits_per_s = 1.8 / 0.355e-6;
   r.averaging_probes_per_s = 1.8 / 6.1e-6;
   r.averaging_light = 0.03;
-  // The continuous average (bench/results/averaging-fast-20261222-*.md), hopper bench
+  // The continuous average (bench/results/averaging-fast-20261222-1329.md), hopper bench
   // --averaging, 1 thread, paper: all fields 2.09 s (408 k particle-samples, 2,331 grid points
   // in reach), density alone 0.40 s; split as ~0.8 s gathering (with the ring table) and the
   // rest spreading: 3.2 us a particle-sample, 0.34 ms a grid point; x 1.8 on 2 threads. (The

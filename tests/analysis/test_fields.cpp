@@ -505,7 +505,8 @@ TEST(FieldDeterminism, SameBitsForAnyThreadCount) {
 // order in the fluctuations (measured 3.4e-3 and 4.0e-2, against 2.2e-2 and 0.14 for 16
 // azimuths; the totals within 1.3e-4). With velocities that are noise alone (uniform in
 // +-0.5, no mean flow) the velocity differs by 3e-2 of its scale, the kinetic parts by 4e-2
-// and 1e-1: there the two definitions are different quantities.
+// and 1e-1: there the two definitions are different quantities (and on the paper's sparse top
+// corner, tests/physics/test_ring_average.cpp).
 TEST(FieldRing, AgreesWithTheConvergedReferenceBetterThanSixteenAzimuths) {
   Snapshot bed = test::synthetic_bed(3000, 6.0, 21);
   Random rng(22);

@@ -180,9 +180,10 @@ inline std::vector<std::pair<std::string, double>> errors_against(const FieldFra
 
 // The ring frame against the reference: each field no farther than `old` (16 probes) and
 // within 1e-3 of its scale, the kinetic parts within 5e-2 (test_fields.cpp, FieldRing, says
-// why); the errors printed and recorded.
-inline void expect_closer_than(const FieldFrame& ring, const FieldFrame& old,
-                               const FieldFrame& ref) {
+// why); the errors printed and recorded. Without `hold_motion` the fields that follow from the
+// motion (velocity, angular velocity, the kinetic parts) are only recorded.
+inline void expect_closer_than(const FieldFrame& ring, const FieldFrame& old, const FieldFrame& ref,
+                               bool hold_motion = true) {
   const auto e_ring = errors_against(ring, ref), e_old = errors_against(old, ref);
   for (std::size_t q = 0; q < e_ring.size(); ++q) {
     const std::string& name = e_ring[q].first;
@@ -191,6 +192,7 @@ inline void expect_closer_than(const FieldFrame& ring, const FieldFrame& old,
     std::printf("[ measured ] %-22s ring %.2e  16 azimuths %.2e\n", name.c_str(), e_ring[q].second,
                 e_old[q].second);
     const bool kinetic = name.find("kinetic") != std::string::npos;
+    if (!hold_motion && (kinetic || name.find("velocity") != std::string::npos)) continue;
     EXPECT_LT(e_ring[q].second, kinetic ? 0.05 : 1e-3) << name;
     EXPECT_LE(e_ring[q].second, e_old[q].second) << name;
   }
