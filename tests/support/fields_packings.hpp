@@ -2,12 +2,17 @@
 // clouds with random contacts, and a synthetic paper-size packing for the timing.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <memory>
 #include <numbers>
+#include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "analysis/fields.hpp"
@@ -137,6 +142,60 @@ inline Snapshot rotated(const Snapshot& s, double a) {
     c.point = q * c.point;
   }
   return r;
+}
+
+// Every array of a frame, by name.
+inline std::vector<std::pair<std::string, const std::vector<double>*>> arrays_of(
+    const FieldFrame& f) {
+  return {{"density", &f.density},
+          {"velocity", &f.velocity},
+          {"angular_velocity", &f.angular_velocity},
+          {"spin_supply", &f.spin_supply},
+          {"stress", &f.stress},
+          {"stress_kinetic", &f.stress_kinetic},
+          {"stress_contact", &f.stress_contact},
+          {"stress_wall", &f.stress_wall},
+          {"couple_stress", &f.couple_stress},
+          {"couple_stress_kinetic", &f.couple_stress_kinetic},
+          {"couple_stress_contact", &f.couple_stress_contact},
+          {"couple_stress_wall", &f.couple_stress_wall}};
+}
+
+// Each field's largest difference from `ref` over the grid, relative to the field's scale (its
+// largest magnitude in `ref`).
+inline std::vector<std::pair<std::string, double>> errors_against(const FieldFrame& f,
+                                                                  const FieldFrame& ref) {
+  std::vector<std::pair<std::string, double>> out;
+  const auto a = arrays_of(f), b = arrays_of(ref);
+  for (std::size_t q = 0; q < a.size(); ++q) {
+    double scale = 0, worst = 0;
+    for (std::size_t i = 0; i < b[q].second->size(); ++i) {
+      scale = std::max(scale, std::abs((*b[q].second)[i]));
+      worst = std::max(worst, std::abs((*a[q].second)[i] - (*b[q].second)[i]));
+    }
+    out.emplace_back(a[q].first, scale > 0 ? worst / scale : worst);
+  }
+  return out;
+}
+
+// The ring frame against the reference: each field no farther than `old` (16 probes) and
+// within 1e-3 of its scale, the kinetic parts within 5e-2 (test_fields.cpp, FieldRing, says
+// why); the errors printed and recorded. Without `hold_motion` the fields that follow from the
+// motion (velocity, angular velocity, the kinetic parts) are only recorded.
+inline void expect_closer_than(const FieldFrame& ring, const FieldFrame& old, const FieldFrame& ref,
+                               bool hold_motion = true) {
+  const auto e_ring = errors_against(ring, ref), e_old = errors_against(old, ref);
+  for (std::size_t q = 0; q < e_ring.size(); ++q) {
+    const std::string& name = e_ring[q].first;
+    ::testing::Test::RecordProperty(name + "_ring", std::to_string(e_ring[q].second));
+    ::testing::Test::RecordProperty(name + "_16", std::to_string(e_old[q].second));
+    std::printf("[ measured ] %-22s ring %.2e  16 azimuths %.2e\n", name.c_str(), e_ring[q].second,
+                e_old[q].second);
+    const bool kinetic = name.find("kinetic") != std::string::npos;
+    if (!hold_motion && (kinetic || name.find("velocity") != std::string::npos)) continue;
+    EXPECT_LT(e_ring[q].second, kinetic ? 0.05 : 1e-3) << name;
+    EXPECT_LE(e_ring[q].second, e_old[q].second) << name;
+  }
 }
 
 inline std::vector<WeightedSample> one_sample(const Snapshot& s) {
