@@ -3,7 +3,8 @@
 // small (1,200 and 300 spheres, frames every 2 time units). For the running one: the discharge,
 // forces and throughput plots exist, have data and follow it (their point counts grow); the
 // field images play as a movie; a click on a density image gives a probe plot; once both have
-// run, the comparison plot shows two runs. Saves out/dashboard-plots.png. Exits non-zero on any
+// run, the comparison plot shows two runs. Saves out/dashboard-running.png (while the first
+// runs, after the probe) and out/dashboard-plots.png (at the end). Exits non-zero on any
 // failure.
 //
 //   node plots.test.mjs [HOPPER_BINARY]     (default ../../build/hopper)
@@ -197,6 +198,11 @@ async function main() {
     if (!probeNote.includes('grid point (1, 2)')) throw new Error(`probe: ${probeNote}`);
     log(`probe: ${probePoints} frames; ${probeNote}`);
     if (await page.isHidden('#probe-marker')) throw new Error('no marker at the probed point');
+    // The dashboard while the run goes on: its plots, the movie's frame and the probe.
+    mkdirSync(outDir, { recursive: true });
+    const runningNow = await state(base, a);
+    await page.screenshot({ path: join(outDir, 'dashboard-running.png'), fullPage: true });
+    log(`screenshot while ${a} is ${runningNow}: ${join(outDir, 'dashboard-running.png')}`);
 
     // Both runs to their end; then both on the comparison plot.
     await until(`run ${a} to finish`, async () => (await state(base, a)) === 'finished', 200_000, 1000);
