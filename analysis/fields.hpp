@@ -11,6 +11,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "analysis/kernels.hpp"
@@ -41,6 +42,24 @@ struct FieldFrame {
   std::vector<double> couple_stress, couple_stress_kinetic, couple_stress_contact,
       couple_stress_wall;  // nz*nr*9
 };
+
+// Every array of a frame by its name in fields.h5 and the VTU files (SPEC.md), in FieldFrame's
+// order: the one list the writers and the tests walk.
+inline std::vector<std::pair<const char*, const std::vector<double>*>> frame_arrays(
+    const FieldFrame& f) {
+  return {{"density", &f.density},
+          {"velocity", &f.velocity},
+          {"angular_velocity", &f.angular_velocity},
+          {"spin_supply", &f.spin_supply},
+          {"stress", &f.stress},
+          {"stress_kinetic", &f.stress_kinetic},
+          {"stress_contact", &f.stress_contact},
+          {"stress_wall", &f.stress_wall},
+          {"couple_stress", &f.couple_stress},
+          {"couple_stress_kinetic", &f.couple_stress_kinetic},
+          {"couple_stress_contact", &f.couple_stress_contact},
+          {"couple_stress_wall", &f.couple_stress_wall}};
+}
 
 // A time-weighted sample: a snapshot with contacts, and its weight in the time integral
 // (f(s - t) ds, summing to 1 over the window; 1 for one instant).

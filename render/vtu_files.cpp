@@ -198,20 +198,7 @@ void write_fields_vtu(const FieldFrame& f, const std::string& path) {
   }
   grid->SetPoints(points);
   grid->SetCells(VTK_QUAD, cells);
-  const std::pair<const char*, const std::vector<double>*> arrays[] = {
-      {"density", &f.density},
-      {"velocity", &f.velocity},
-      {"angular_velocity", &f.angular_velocity},
-      {"spin_supply", &f.spin_supply},
-      {"stress", &f.stress},
-      {"stress_kinetic", &f.stress_kinetic},
-      {"stress_contact", &f.stress_contact},
-      {"stress_wall", &f.stress_wall},
-      {"couple_stress", &f.couple_stress},
-      {"couple_stress_kinetic", &f.couple_stress_kinetic},
-      {"couple_stress_contact", &f.couple_stress_contact},
-      {"couple_stress_wall", &f.couple_stress_wall},
-  };
+  const auto arrays = frame_arrays(f);
   for (const auto& [name, values] : arrays) {
     if (values->empty()) continue;
     if (n == 0 || values->size() % static_cast<std::size_t>(n) != 0) {

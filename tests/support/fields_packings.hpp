@@ -144,21 +144,12 @@ inline Snapshot rotated(const Snapshot& s, double a) {
   return r;
 }
 
-// Every array of a frame, by name.
+// Every array of a frame, by name (analysis/fields.hpp's list).
 inline std::vector<std::pair<std::string, const std::vector<double>*>> arrays_of(
     const FieldFrame& f) {
-  return {{"density", &f.density},
-          {"velocity", &f.velocity},
-          {"angular_velocity", &f.angular_velocity},
-          {"spin_supply", &f.spin_supply},
-          {"stress", &f.stress},
-          {"stress_kinetic", &f.stress_kinetic},
-          {"stress_contact", &f.stress_contact},
-          {"stress_wall", &f.stress_wall},
-          {"couple_stress", &f.couple_stress},
-          {"couple_stress_kinetic", &f.couple_stress_kinetic},
-          {"couple_stress_contact", &f.couple_stress_contact},
-          {"couple_stress_wall", &f.couple_stress_wall}};
+  std::vector<std::pair<std::string, const std::vector<double>*>> out;
+  for (const auto& [name, values] : frame_arrays(f)) out.emplace_back(name, values);
+  return out;
 }
 
 // Each field's largest difference from `ref` over the grid, relative to the field's scale (its
